@@ -1,0 +1,15 @@
+"""egodist: how far away each person is, from one ordinary RGB camera.
+
+Quick start::
+
+    import egodist
+    result = egodist.estimate("photo.jpg", camera="xtion-pro")
+    for person in result.people:
+        print(person.index, person.depth_m, person.reason)
+"""
+
+from egodist.camera import XTION_PRO, CameraError, CameraModel, resolve_camera
+
+__version__ = "0.1.0"
+
+__all__ = ["CameraModel", "CameraError", "XTION_PRO", "resolve_camera", "__version__"]
