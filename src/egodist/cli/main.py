@@ -1,0 +1,51 @@
+"""``egodist`` command: dispatches to one module per subcommand."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# Each module has register(subparsers) -> argparse.ArgumentParser whose defaults set func(args) -> int.
+COMMAND_MODULES = [
+    "egodist.cli.estimate",
+]
+
+EPILOG = """examples:
+  egodist estimate photo.jpg --hfov 60 --annotate out/
+  egodist estimate frames/ --camera xtion-pro --out people.jsonl --csv people.csv
+  egodist <command> --help      (each command has its own examples)
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from egodist import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="egodist",
+        description="Distance from a robot's RGB camera to every person in view.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"egodist {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("egodist: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
