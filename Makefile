@@ -2,7 +2,7 @@
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
-PHOTO  := examples/data/coffee_group.jpg
+PHOTO  := examples/data/astronaut.jpg
 
 .PHONY: run test bench clean
 

@@ -96,24 +96,28 @@ class CameraModel:
     def from_intrinsics(
         cls,
         fx: float,
-        width: int,
-        height: int,
+        width: int | None = None,
+        height: int | None = None,
         *,
         fy: float | None = None,
         cx: float | None = None,
         cy: float | None = None,
         length_m: float = EAR_TORSO_LENGTH_M,
     ) -> CameraModel:
-        """k = fx * L: the pinhole model with the anthropometric ear-torso length L."""
+        """k = fx * L: the pinhole model with the anthropometric ear-torso length L.
+
+        Without width and height, fx holds for every image as given (the principal point is then
+        taken at each image's centre)."""
         _check_positive("fx", fx)
         _check_positive("ear-torso length", length_m)
+        sized = width is not None and height is not None
         return cls(
             k=fx * length_m,
-            image_size=(int(width), int(height)),
+            image_size=(int(width), int(height)) if sized else None,
             fx=float(fx),
             fy=float(fy if fy is not None else fx),
-            cx=float(cx if cx is not None else (width - 1) / 2),
-            cy=float(cy if cy is not None else (height - 1) / 2),
+            cx=_opt_float(cx if cx is not None or not sized else (width - 1) / 2),
+            cy=_opt_float(cy if cy is not None or not sized else (height - 1) / 2),
             name="intrinsics",
             source={"method": "k = fx * L", "fx": float(fx), "L_m": length_m},
         )
@@ -129,9 +133,17 @@ class CameraModel:
 
     # --- resolution -----------------------------------------------------------------------
     def for_image(self, width: int, height: int) -> CameraModel:
-        """The same lens at another resolution: k, a and the intrinsics scale with the width."""
+        """The same lens at another resolution: k, a and the intrinsics scale with the width.
+
+        A model without an image size holds for any image; it gets this image's centre as its
+        principal point when it has none."""
         if self.image_size is None:
-            return self
+            return replace(
+                self,
+                image_size=(int(width), int(height)),
+                cx=(width - 1) / 2 if self.cx is None else self.cx,
+                cy=(height - 1) / 2 if self.cy is None else self.cy,
+            )
         w0, h0 = self.image_size
         if (w0, h0) == (width, height):
             return self
@@ -276,11 +288,25 @@ XTION_PRO = CameraModel(
 BUILTIN_CAMERAS: dict[str, CameraModel] = {"xtion-pro": XTION_PRO}
 
 
+class HfovCamera:
+    """A camera known by its horizontal field of view: fx follows each image's width."""
+
+    def __init__(self, hfov_deg: float):
+        CameraModel.from_hfov(hfov_deg, 640, 480)  # validates
+        self.hfov_deg = float(hfov_deg)
+
+    def __call__(self, width: int, height: int) -> CameraModel:
+        return CameraModel.from_hfov(self.hfov_deg, width, height)
+
+    def for_image(self, width: int, height: int) -> CameraModel:
+        return self(width, height)
+
+
 def resolve_camera(camera: str | os.PathLike | CameraModel | dict | None) -> CameraModel:
     """A camera from a built-in name, a profile path, a dict or a model (None = xtion-pro)."""
     if camera is None:
         return XTION_PRO
-    if isinstance(camera, CameraModel):
+    if isinstance(camera, (CameraModel, HfovCamera)):
         return camera
     if isinstance(camera, dict):
         return CameraModel.from_dict(camera)

@@ -1,0 +1,201 @@
+"""``egodist estimate``: the distance to every person in images."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from egodist.camera import CameraError, CameraModel, HfovCamera, resolve_camera
+
+EXAMPLES = """examples:
+  egodist estimate photo.jpg --hfov 60
+      distances for a camera with a 60 degree horizontal field of view
+  egodist estimate frames/ --camera xtion-pro --out people.jsonl --csv people.csv --annotate annotated/
+      a folder (searched recursively) with the paper's Xtion Pro fit; JSON Lines, CSV and images
+  egodist estimate img.png --profile my_camera.json
+      a camera profile written by 'egodist fit'
+  egodist estimate frames/ --keypoints openpose_json/ --fx 525
+      OpenPose's --write_json output instead of the built-in MoveNet model (Neck = torso point)
+
+Depth is along the optical axis (what a depth camera reports); range and bearing need intrinsics
+(--fx, --hfov, or a profile/built-in camera that has them). Bearing is positive to the left (REP 103).
+"""
+
+
+def add_camera_arguments(parser: argparse.ArgumentParser) -> None:
+    """--camera / --profile / --fx / --hfov, shared by every command that turns pixels into metres."""
+    g = parser.add_argument_group("camera (one of)").add_mutually_exclusive_group()
+    g.add_argument("--camera", metavar="NAME", help="built-in camera: xtion-pro (the paper's fit, default)")
+    g.add_argument("--profile", metavar="FILE", help="camera profile JSON written by 'egodist fit'")
+    g.add_argument("--fx", type=float, metavar="PIXELS", help="focal length in pixels at the images' resolution")
+    g.add_argument("--hfov", type=float, metavar="DEGREES", help="horizontal field of view of the camera")
+
+
+def camera_from_args(args: argparse.Namespace):
+    """The camera the arguments name; CameraError with a clear message when invalid."""
+    if args.fx is not None:
+        return CameraModel.from_intrinsics(args.fx)
+    if args.hfov is not None:
+        return HfovCamera(args.hfov)
+    if args.profile:
+        return CameraModel.load(args.profile)
+    return resolve_camera(args.camera or "xtion-pro")
+
+
+def add_pose_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("pose")
+    g.add_argument("--model", metavar="PATH", help="your own MoveNet MultiPose .tflite (default: the bundled one)")
+    g.add_argument("--input-size", type=int, default=None, metavar="PX",
+                   help="long side of the model input, a multiple of 32 (default 384)")
+    g.add_argument("--min-score", type=float, default=0.2, metavar="S",
+                   help="keypoint confidence needed to use a point (default 0.2)")
+
+
+def make_backend(args: argparse.Namespace):
+    from egodist.pose.movenet import DEFAULT_INPUT_SIZE, MoveNet
+
+    return MoveNet(args.model, input_size=args.input_size or DEFAULT_INPUT_SIZE)
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "estimate",
+        help="distance to every person in images",
+        description="Distance from the camera to every person in images (Pathi et al. 2019, Equation 1).",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("paths", nargs="*", metavar="PATH", help="image files and folders (recursive)")
+    add_camera_arguments(p)
+    add_pose_arguments(p)
+    p.add_argument("--keypoints", metavar="DIR",
+                   help="read OpenPose JSON (<image stem>_keypoints.json, BODY_25 or COCO-18) instead of running a model")
+    p.add_argument("--image-size", metavar="WxH",
+                   help="with --keypoints and no images: the size of the images the keypoints came from")
+    p.add_argument("--out", metavar="FILE", help="JSON Lines output, one object per image (default: stdout)")
+    p.add_argument("--csv", metavar="FILE", help="CSV output, one row per person")
+    p.add_argument("--annotate", metavar="DIR", help="write annotated images (Figure 1 style) here")
+    p.add_argument("--quiet", action="store_true", help="no summary on stderr")
+    p.set_defaults(func=run)
+    return p
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+        if w > 0 and h > 0:
+            return w, h
+    except ValueError:
+        pass
+    raise CameraError(f"--image-size must look like 640x480, got {text!r}")
+
+
+def run(args: argparse.Namespace) -> int:
+    from egodist.output.writers import CsvWriter, JsonlWriter
+    from egodist.pipeline import Estimator
+    from egodist.sources.images import expand_paths
+
+    try:
+        camera = camera_from_args(args)
+        if args.keypoints and not args.paths and not args.image_size:
+            raise CameraError("--keypoints without images needs --image-size WxH")
+        size = _parse_size(args.image_size) if args.image_size else None
+    except CameraError as exc:
+        print(f"egodist estimate: {exc}", file=sys.stderr)
+        return 2
+    if not args.paths and not args.keypoints:
+        print("egodist estimate: give at least one image or folder (see --help)", file=sys.stderr)
+        return 2
+
+    estimator = Estimator(camera, None, min_score=args.min_score)
+    jobs = _jobs(args, expand_paths(args.paths))
+    failures = 0
+    out = JsonlWriter(args.out) if args.out else None
+    csv_out = CsvWriter(args.csv) if args.csv else None
+    try:
+        from tqdm import tqdm
+
+        bar = tqdm(jobs, unit="img", disable=len(jobs) <= 3 or None, file=sys.stderr, desc="estimate")
+        for job in bar:
+            result, image = _one(estimator, job, args, size)
+            if result.error:
+                failures += 1
+                print(f"egodist estimate: {result.error}", file=sys.stderr)
+            if out:
+                out.write(result)
+            else:
+                import json
+
+                print(json.dumps(result.to_dict(), allow_nan=False), flush=True)
+            if csv_out:
+                csv_out.write(result)
+            if args.annotate and image is not None:
+                from egodist.output.annotate import annotate, write_image
+
+                stem = Path(result.path).stem if result.path else "image"
+                write_image(Path(args.annotate) / f"{stem}.png", annotate(image, result, args.min_score))
+            if not args.quiet:
+                _summary(result)
+    finally:
+        for w in (out, csv_out):
+            if w:
+                w.close(ok=True)
+    if failures:
+        print(f"egodist estimate: {failures} of {len(jobs)} inputs could not be processed", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _jobs(args, image_paths) -> list[tuple[Path | None, Path | None]]:
+    """(image, keypoint file) pairs."""
+    images = list(image_paths)
+    if not args.keypoints:
+        return [(p, None) for p in images]
+    from egodist.pose.openpose import keypoint_file_for
+
+    if images:
+        return [(p, keypoint_file_for(p, args.keypoints)) for p in images]
+    return [(None, f) for f in sorted(Path(args.keypoints).rglob("*_keypoints.json"))]
+
+
+def _one(estimator, job, args, size):
+    """(ImageResult, BGR image or None); errors are carried in the result, never raised."""
+    from egodist.pose.openpose import OpenPoseError, read_openpose_json
+    from egodist.pose.movenet import ModelError
+    from egodist.results import ImageResult
+    from egodist.sources.images import ImageError, read_image
+
+    image_path, kp_path = job
+    name = str(image_path or kp_path)
+    image = None
+    try:
+        if image_path is not None:
+            image = read_image(image_path)
+            h, w = image.shape[:2]
+        else:
+            w, h = size
+        if kp_path is not None:
+            poses = read_openpose_json(kp_path)
+            result = estimator.estimate_poses(poses, w, h, name)
+            result.backend = "openpose-json"
+        else:
+            if estimator._backend is None:
+                estimator._backend = make_backend(args)
+            result = estimator.estimate(image)
+            result.path = name
+        return result, image
+    except (ImageError, OpenPoseError, CameraError) as exc:
+        msg = str(exc) if name in str(exc) else f"{name}: {exc}"
+        return ImageResult(name, None, None, error=msg), None
+    except ModelError as exc:
+        raise SystemExit(f"egodist estimate: {exc}") from None
+
+
+def _summary(result) -> None:
+    if not result.ok:
+        return
+    parts = []
+    for p in result.people:
+        parts.append(f"#{p.index} {p.depth_m:.2f} m" if p.depth_m is not None else f"#{p.index} ({p.reason})")
+    print(f"{result.path}: {len(result.people)} people" + (": " + ", ".join(parts) if parts else ""), file=sys.stderr)

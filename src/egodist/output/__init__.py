@@ -1,0 +1,1 @@
+"""Outputs: JSON Lines and CSV writers, annotated images."""

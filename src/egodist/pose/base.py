@@ -1,0 +1,100 @@
+"""Pose backends: an image in, a list of 2D poses out, in COCO-17 keypoint order.
+
+Every backend converts to COCO-17 (the order MoveNet, YOLO-pose and most models use); points a
+layout has beyond those (OpenPose's Neck and MidHip) travel in ``Pose.extra``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+COCO17 = (
+    "nose",
+    "left_eye",
+    "right_eye",
+    "left_ear",
+    "right_ear",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+    "left_hip",
+    "right_hip",
+    "left_knee",
+    "right_knee",
+    "left_ankle",
+    "right_ankle",
+)
+KP = {name: i for i, name in enumerate(COCO17)}
+
+# Limbs drawn by the annotator (index pairs in COCO17).
+SKELETON = (
+    (0, 1), (0, 2), (1, 3), (2, 4), (5, 6), (5, 7), (7, 9), (6, 8), (8, 10),
+    (5, 11), (6, 12), (11, 12), (11, 13), (13, 15), (12, 14), (14, 16),
+)
+
+
+@dataclass
+class Pose:
+    """One person's 2D keypoints in pixels of the original image.
+
+    Attributes:
+        keypoints: (17, 2) array of (x, y) in COCO-17 order; NaN where the layout has no such point.
+        scores: (17,) confidences in [0, 1] (0 where absent).
+        box: (x1, y1, x2, y2) in pixels, or None.
+        score: the person's detection confidence.
+        extra: layout-specific points beyond COCO-17, name -> (x, y, score), e.g. OpenPose "neck".
+        layout: where the points came from ("movenet", "openpose-body25", ...).
+    """
+
+    keypoints: np.ndarray
+    scores: np.ndarray
+    box: tuple[float, float, float, float] | None = None
+    score: float = 1.0
+    extra: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    layout: str = "coco17"
+
+    def point(self, name: str) -> tuple[np.ndarray, float]:
+        """(xy, score) of a named point, COCO-17 or extra; score 0 if absent."""
+        if name in KP:
+            i = KP[name]
+            return self.keypoints[i], float(self.scores[i])
+        if name in self.extra:
+            x, y, s = self.extra[name]
+            return np.array([x, y], dtype=float), float(s)
+        return np.array([np.nan, np.nan]), 0.0
+
+    def visible(self, min_score: float) -> np.ndarray:
+        return (self.scores >= min_score) & np.isfinite(self.keypoints).all(axis=1)
+
+    def to_dict(self, min_score: float = 0.0) -> dict:
+        kps = {}
+        for i, name in enumerate(COCO17):
+            if np.isfinite(self.keypoints[i]).all() and self.scores[i] > 0:
+                kps[name] = [round(float(self.keypoints[i, 0]), 2), round(float(self.keypoints[i, 1]), 2),
+                             round(float(self.scores[i]), 4)]
+        for name, (x, y, s) in self.extra.items():
+            kps[name] = [round(float(x), 2), round(float(y), 2), round(float(s), 4)]
+        return kps
+
+
+@runtime_checkable
+class PoseBackend(Protocol):
+    """Anything that turns a BGR uint8 image (OpenCV's convention) into poses."""
+
+    name: str
+
+    def __call__(self, image_bgr: np.ndarray) -> list[Pose]: ...
+
+
+def box_from_keypoints(keypoints: np.ndarray, scores: np.ndarray, min_score: float = 0.1):
+    ok = (scores >= min_score) & np.isfinite(keypoints).all(axis=1)
+    if not ok.any():
+        return None
+    x, y = keypoints[ok, 0], keypoints[ok, 1]
+    return (float(x.min()), float(y.min()), float(x.max()), float(y.max()))

@@ -1,0 +1,140 @@
+"""Typed results: one ``PersonDistance`` per detected person, one ``ImageResult`` per image.
+
+``to_dict()`` gives the JSON Lines record (schema ``egodist.estimate/1``, documented in
+docs/output.md); ``csv_rows()`` the flat CSV rows.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from egodist.pose.base import Pose
+
+SCHEMA = "egodist.estimate/1"
+
+CSV_COLUMNS = (
+    "image", "person", "score", "box_x1", "box_y1", "box_x2", "box_y2", "ear_side", "ear_x", "ear_y",
+    "torso_x", "torso_y", "torso_source", "d_et_px", "torso_column", "depth_m", "depth_lo68_m",
+    "depth_hi68_m", "depth_lo95_m", "depth_hi95_m", "range_m", "bearing_deg", "method", "reason",
+)
+
+
+@dataclass
+class PersonDistance:
+    """Everything egodist knows about one person in one image.
+
+    Pixel values are in the original image; depth is metres along the optical axis (the paper's
+    d), range the Euclidean distance from the camera centre, bearing the azimuth in degrees with
+    REP 103's sign (positive = to the camera's left). ``reason`` says why depth is None."""
+
+    index: int
+    box: tuple[float, float, float, float] | None
+    score: float
+    pose: Pose | None = None
+    ear_side: str | None = None
+    ear_xy: tuple[float, float] | None = None
+    torso_xy: tuple[float, float] | None = None
+    torso_source: str | None = None
+    d_et_px: float | None = None
+    depth_m: float | None = None
+    depth_sd_m: float | None = None
+    interval68_m: tuple[float, float] | None = None
+    interval95_m: tuple[float, float] | None = None
+    range_m: float | None = None
+    bearing_deg: float | None = None
+    method: str = "paper"
+    reason: str | None = None
+    cues: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def torso_column(self) -> int | None:
+        """Image column of the torso point (the upper number in the paper's Figure 1)."""
+        return None if self.torso_xy is None else int(round(self.torso_xy[0]))
+
+    @property
+    def has_distance(self) -> bool:
+        return self.depth_m is not None
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {
+            "index": self.index,
+            "box": _r(self.box),
+            "score": _r(self.score, 4),
+            "ear_side": self.ear_side,
+            "ear": _r(self.ear_xy),
+            "torso": _r(self.torso_xy),
+            "torso_source": self.torso_source,
+            "torso_column": self.torso_column,
+            "d_et_px": _r(self.d_et_px, 3),
+            "depth_m": _r(self.depth_m, 3),
+            "depth_sd_m": _r(self.depth_sd_m, 3),
+            "interval68_m": _r(self.interval68_m, 3),
+            "interval95_m": _r(self.interval95_m, 3),
+            "range_m": _r(self.range_m, 3),
+            "bearing_deg": _r(self.bearing_deg, 2),
+            "method": self.method,
+            "reason": self.reason,
+        }
+        if self.cues:
+            d["cues"] = self.cues
+        if self.pose is not None:
+            d["keypoints"] = self.pose.to_dict()
+        return d
+
+
+@dataclass
+class ImageResult:
+    """The people found in one image (or the error that stopped it)."""
+
+    path: str | None
+    width: int | None
+    height: int | None
+    people: list[PersonDistance] = field(default_factory=list)
+    camera: dict[str, Any] | None = None
+    backend: str | None = None
+    error: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "schema": SCHEMA,
+            "image": self.path,
+            "width": self.width,
+            "height": self.height,
+            "backend": self.backend,
+            "camera": self.camera,
+            "error": self.error,
+            "people": [p.to_dict() for p in self.people],
+            **self.extra,
+        }
+
+    def csv_rows(self) -> list[list[Any]]:
+        rows = []
+        for p in self.people:
+            box = p.box or (None,) * 4
+            lo68, hi68 = p.interval68_m or (None, None)
+            lo95, hi95 = p.interval95_m or (None, None)
+            ear = p.ear_xy or (None, None)
+            torso = p.torso_xy or (None, None)
+            vals = [self.path, p.index, _r(p.score, 4), *_r(box), p.ear_side, *_r(ear), *_r(torso),
+                    p.torso_source, _r(p.d_et_px, 3), p.torso_column, _r(p.depth_m, 3), _r(lo68, 3),
+                    _r(hi68, 3), _r(lo95, 3), _r(hi95, 3), _r(p.range_m, 3), _r(p.bearing_deg, 2),
+                    p.method, p.reason]
+            rows.append(["" if v is None else v for v in vals])
+        return rows
+
+
+def _r(v, nd: int = 2):
+    """Round numbers (and tuples of them) for output; None and non-finite stay None."""
+    if v is None:
+        return None
+    if isinstance(v, (tuple, list)):
+        return [_r(x, nd) for x in v]
+    v = float(v)
+    return round(v, nd) if math.isfinite(v) else None

@@ -1,0 +1,95 @@
+"""Reading image files robustly: every failure is an ImageError that names the file and the problem.
+
+Readable oddities are converted to 8-bit BGR (OpenCV's convention): one channel (grey), two
+(grey + alpha), four (BGRA) and 16-bit images.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm", ".pnm", ".jp2"}
+
+
+class ImageError(ValueError):
+    """An image that cannot be used; ``str()`` is 'PATH: reason'."""
+
+    def __init__(self, path: str | os.PathLike, reason: str):
+        super().__init__(f"{path}: {reason}")
+        self.path = str(path)
+        self.reason = reason
+
+
+def read_image(path: str | os.PathLike) -> np.ndarray:
+    """An image file as 8-bit BGR, or ImageError saying why not."""
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise ImageError(p, "file not found") from None
+    except IsADirectoryError:
+        raise ImageError(p, "is a folder, not an image") from None
+    except OSError as exc:
+        raise ImageError(p, f"cannot read ({exc.strerror})") from None
+    if not data:
+        raise ImageError(p, "empty file (0 bytes)")
+    truncated = _truncation(data)
+    if truncated:
+        raise ImageError(p, truncated)
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise ImageError(p, "not an image OpenCV can decode (unknown format or corrupt data)")
+    try:
+        return to_bgr8(img)
+    except ValueError as exc:
+        raise ImageError(p, str(exc)) from None
+
+
+def _truncation(data: bytes) -> str | None:
+    """A reason if a JPEG or PNG ends before its end marker (a cut download or copy)."""
+    if data[:3] == b"\xff\xd8\xff" and b"\xff\xd9" not in data[-64:]:
+        return "truncated JPEG (no end-of-image marker)"
+    if data[:8] == b"\x89PNG\r\n\x1a\n" and b"IEND" not in data[-16:]:
+        return "truncated PNG (no IEND chunk)"
+    return None
+
+
+def to_bgr8(img: np.ndarray) -> np.ndarray:
+    """Any decoded image as contiguous uint8 BGR with 3 channels."""
+    if img.dtype == np.uint16:
+        img = (img / 257.0 + 0.5).astype(np.uint8)
+    elif img.dtype in (np.float32, np.float64):
+        img = np.clip(img * (255.0 if img.max() <= 1.0 else 1.0), 0, 255).astype(np.uint8)
+    elif img.dtype != np.uint8:
+        raise ValueError(f"unsupported pixel type {img.dtype}")
+    if img.ndim == 2:
+        return cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    if img.ndim != 3:
+        raise ValueError(f"unsupported image shape {img.shape}")
+    c = img.shape[2]
+    if c == 1:
+        return cv2.cvtColor(img[:, :, 0], cv2.COLOR_GRAY2BGR)
+    if c == 2:
+        return cv2.cvtColor(img[:, :, 0], cv2.COLOR_GRAY2BGR)
+    if c == 3:
+        return np.ascontiguousarray(img)
+    if c == 4:
+        return cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+    raise ValueError(f"unsupported number of channels: {c}")
+
+
+def expand_paths(paths: Iterable[str | os.PathLike]) -> Iterator[Path]:
+    """Files as given; folders searched recursively for image files, in sorted order.
+
+    A path that does not exist is still yielded, so that reading it reports the problem."""
+    for raw in paths:
+        p = Path(raw)
+        if p.is_dir():
+            yield from sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in IMAGE_SUFFIXES)
+        else:
+            yield p
