@@ -1,0 +1,5 @@
+import sys
+
+from egodist.cli.main import main
+
+sys.exit(main())

@@ -1,0 +1,132 @@
+"""``egodist estimate`` end to end, in a subprocess, on real and broken files."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+
+def egodist(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "egodist", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory, astronaut_bgr):
+    d = tmp_path_factory.mktemp("inputs")
+    good = d / "astronaut.jpg"
+    cv2.imwrite(str(good), astronaut_bgr)
+    cv2.imwrite(str(d / "grey.png"), cv2.cvtColor(astronaut_bgr, cv2.COLOR_BGR2GRAY))
+    cv2.imwrite(str(d / "rgba.png"), cv2.cvtColor(astronaut_bgr, cv2.COLOR_BGR2BGRA))
+    cv2.imwrite(str(d / "deep16.png"), astronaut_bgr.astype(np.uint16) * 257)
+    (d / "empty.jpg").write_bytes(b"")
+    data = good.read_bytes()
+    (d / "cut.jpg").write_bytes(data[: len(data) // 2])
+    (d / "notes.png").write_text("this is not an image\n")
+    return d
+
+
+def test_good_and_bad_files(inputs, tmp_path):
+    out, table, ann = tmp_path / "o.jsonl", tmp_path / "o.csv", tmp_path / "ann"
+    files = ["astronaut.jpg", "grey.png", "rgba.png", "deep16.png", "empty.jpg", "cut.jpg", "notes.png",
+             "missing.jpg"]
+    r = egodist("estimate", *[inputs / f for f in files], "--hfov", 50, "--out", out, "--csv", table,
+                "--annotate", ann)
+    assert r.returncode == 1, r.stderr
+    err = r.stderr
+    assert "empty.jpg: empty file" in err
+    assert "cut.jpg: truncated JPEG" in err
+    assert "notes.png: not an image" in err
+    assert "missing.jpg: file not found" in err
+    assert "4 of 8 inputs could not be processed" in err
+
+    records = [json.loads(line) for line in out.read_text().splitlines()]
+    assert [r["image"].split("/")[-1] for r in records] == files
+    by_name = {r["image"].split("/")[-1]: r for r in records}
+    for name in ("astronaut.jpg", "grey.png", "rgba.png", "deep16.png"):
+        rec = by_name[name]
+        assert rec["schema"] == "egodist.estimate/1" and rec["error"] is None
+        assert (rec["width"], rec["height"]) == (512, 512)
+        assert (ann / name).with_suffix(".png").exists()
+        if name == "grey.png":
+            continue  # converted and processed; MoveNet does not find her in grey at this size
+        people = [p for p in rec["people"] if p["depth_m"] is not None]
+        assert people, name
+        assert 0.4 < people[0]["depth_m"] < 2.0
+        assert people[0]["range_m"] >= people[0]["depth_m"]
+    for name in ("empty.jpg", "cut.jpg", "notes.png", "missing.jpg"):
+        assert by_name[name]["error"] and by_name[name]["people"] == []
+
+    rows = list(csv.DictReader(table.open()))
+    assert {"astronaut.jpg", "rgba.png", "deep16.png"} <= {row["image"].split("/")[-1] for row in rows}
+    assert all(float(r["d_et_px"]) > 20 for r in rows if r["d_et_px"])
+    img = cv2.imread(str(ann / "astronaut.png"))
+    assert img.shape == (512, 512, 3)
+    assert not np.array_equal(img, cv2.imread(str(inputs / "astronaut.jpg")))  # something was drawn
+
+
+def test_folder_recursion_and_stdout(inputs, tmp_path):
+    sub = tmp_path / "a" / "b"
+    sub.mkdir(parents=True)
+    vga = np.full((480, 640, 3), 128, np.uint8)
+    vga[:, 64:576] = cv2.resize(cv2.imread(str(inputs / "astronaut.jpg")), (512, 480))
+    cv2.imwrite(str(sub / "p.jpg"), vga)
+    r = egodist("estimate", tmp_path / "a", "--camera", "xtion-pro", "--quiet")
+    assert r.returncode == 0, r.stderr
+    (rec,) = [json.loads(line) for line in r.stdout.splitlines()]
+    assert rec["image"].endswith("p.jpg") and rec["camera"]["name"] == "xtion-pro"
+    assert rec["camera"]["k"] == pytest.approx(102.9426)
+    assert any(p["depth_m"] for p in rec["people"])
+
+
+def test_xtion_on_other_aspect_is_refused_by_name(inputs):
+    r = egodist("estimate", inputs / "astronaut.jpg", "--camera", "xtion-pro")
+    # The JSON record carries the error; stderr names the file and the reason.
+    assert r.returncode == 1
+    assert "astronaut.jpg" in r.stderr and "aspect ratio" in r.stderr
+
+
+def test_openpose_keypoints_cli(tmp_path):
+    from test_openpose import body25
+
+    kp = tmp_path / "kp"
+    kp.mkdir()
+    (kp / "frame0001_keypoints.json").write_text(json.dumps({"people": [{"pose_keypoints_2d": body25()}]}))
+    r = egodist("estimate", "--keypoints", kp, "--image-size", "640x480", "--camera", "xtion-pro",
+                "--csv", tmp_path / "k.csv")
+    assert r.returncode == 0, r.stderr
+    rec = json.loads(r.stdout.splitlines()[0])
+    assert rec["backend"] == "openpose-json"
+    assert rec["people"][0]["torso_source"] == "neck"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--fx", "0"], "fx must be a positive number"),
+        (["--hfov", "190"], "hfov must be in (0, 180)"),
+        (["--camera", "kinect9"], "unknown camera"),
+        (["--profile", "nope.json"], "nope.json: camera profile not found"),
+    ],
+)
+def test_invalid_camera_arguments(inputs, args, message):
+    r = egodist("estimate", inputs / "astronaut.jpg", *args)
+    assert r.returncode == 2 and message in r.stderr
+
+
+def test_output_is_whole_or_absent(inputs, tmp_path):
+    out = tmp_path / "o.jsonl"
+    out.write_text("previous run\n")
+    r = egodist("estimate", inputs / "astronaut.jpg", "--fx", "-1", "--out", out)
+    assert r.returncode == 2
+    assert out.read_text() == "previous run\n"  # an aborted run leaves the old file untouched
+    assert not list(tmp_path.glob(".o.jsonl.*"))
+
+
+def test_help_has_examples():
+    r = egodist("estimate", "--help")
+    assert r.returncode == 0 and "examples:" in r.stdout and "--keypoints" in r.stdout

@@ -1,0 +1,75 @@
+"""OpenPose JSON (BODY_25 and COCO-18): the paper's own points, Neck as the torso point."""
+
+import json
+
+import pytest
+
+from egodist.camera import XTION_PRO
+from egodist.pipeline import people_from_poses
+from egodist.pose.openpose import OpenPoseError, poses_from_openpose, read_openpose_json
+
+NECK, R_EAR, L_EAR = (320.0, 200.0), (300.0, 150.0), (345.0, 148.0)
+
+
+def body25(neck=NECK, r_ear=R_EAR, l_ear=L_EAR, r_ear_c=0.9, l_ear_c=0.6):
+    pts = [[0.0, 0.0, 0.0] for _ in range(25)]
+    pts[0] = [322.0, 160.0, 0.9]  # nose
+    pts[1] = [*neck, 0.95]
+    pts[2] = [280.0, 205.0, 0.9]  # right shoulder
+    pts[5] = [362.0, 203.0, 0.9]  # left shoulder: midpoint (321, 204) differs from the Neck
+    pts[8] = [321.0, 330.0, 0.8]  # mid hip
+    pts[17] = [*r_ear, r_ear_c]
+    pts[18] = [*l_ear, l_ear_c]
+    return [v for p in pts for v in p]
+
+
+def coco18(neck=NECK, r_ear=R_EAR, l_ear=L_EAR):
+    pts = [[0.0, 0.0, 0.0] for _ in range(18)]
+    pts[0] = [322.0, 160.0, 0.9]
+    pts[1] = [*neck, 0.95]
+    pts[2] = [280.0, 205.0, 0.9]
+    pts[5] = [362.0, 203.0, 0.9]
+    pts[16] = [*r_ear, 0.9]
+    pts[17] = [*l_ear, 0.6]
+    return [v for p in pts for v in p]
+
+
+@pytest.mark.parametrize("flat, layout", [(body25(), "openpose-body25"), (coco18(), "openpose-coco18")])
+def test_neck_based_measurement(flat, layout, tmp_path):
+    path = tmp_path / "frame_keypoints.json"
+    path.write_text(json.dumps({"version": 1.3, "people": [{"pose_keypoints_2d": flat}]}))
+    (pose,) = read_openpose_json(path)
+    assert pose.layout == layout
+    (p,) = people_from_poses([pose], XTION_PRO)
+    assert p.torso_source == "neck"
+    assert p.torso_xy == NECK
+    assert p.ear_side == "right"  # the more confident ear
+    d_et = ((R_EAR[0] - NECK[0]) ** 2 + (R_EAR[1] - NECK[1]) ** 2) ** 0.5
+    assert p.d_et_px == pytest.approx(d_et)
+    assert p.depth_m == pytest.approx(102.9426 / d_et)
+
+
+def test_left_ear_when_more_confident():
+    (pose,) = poses_from_openpose({"people": [{"pose_keypoints_2d": body25(r_ear_c=0.3, l_ear_c=0.8)}]})
+    (p,) = people_from_poses([pose], XTION_PRO)
+    assert p.ear_side == "left" and p.ear_xy == L_EAR
+
+
+def test_missing_points_are_absent_not_zero():
+    flat = body25(r_ear_c=0.0, l_ear_c=0.0)
+    (pose,) = poses_from_openpose({"people": [{"pose_keypoints_2d": flat}]})
+    (p,) = people_from_poses([pose], XTION_PRO)
+    assert p.depth_m is None and p.reason == "no ear detected"
+
+
+def test_bad_openpose_files(tmp_path):
+    bad = tmp_path / "x_keypoints.json"
+    bad.write_text("{")
+    with pytest.raises(OpenPoseError, match="cannot read OpenPose JSON"):
+        read_openpose_json(bad)
+    bad.write_text(json.dumps({"people": [{"pose_keypoints_2d": [1.0] * 30}]}))
+    with pytest.raises(OpenPoseError, match="expected 75"):
+        read_openpose_json(bad)
+    bad.write_text(json.dumps({"animals": []}))
+    with pytest.raises(OpenPoseError, match="no 'people'"):
+        read_openpose_json(bad)
