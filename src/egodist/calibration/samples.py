@@ -57,7 +57,10 @@ class Sample:
     true_distance_m: float = math.nan
 
     def row(self) -> list[str]:
-        return [_fmt(v) for v in astuple(self)]
+        cells = [_fmt(v) for v in astuple(self)]
+        # Full precision for time: 6 significant digits would turn UNIX seconds into 1.7e+09.
+        cells[0] = "" if math.isnan(self.timestamp) else repr(float(self.timestamp))
+        return cells
 
 
 assert tuple(f.name for f in fields(Sample)) == COLUMNS

@@ -1,0 +1,152 @@
+"""``egodist collect``: calibration samples from RGB-D recordings and cameras."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from egodist.cli.estimate import add_pose_arguments, make_backend
+
+EXAMPLES = """examples:
+  egodist collect corridor.bag --out samples.csv
+      a ROS 1 bag (colour, aligned depth and camera_info topics found automatically)
+  egodist collect rosbag2_2024_05_01/ --out samples.csv --color-topic /camera/color/image_raw/compressed
+      a ROS 2 bag folder, choosing the colour topic
+  egodist collect rgbd_dataset_freiburg1_xyz/ --out samples.csv --interval 1
+      a TUM RGB-D sequence, one frame a second
+  egodist collect lab_2m/ --out lab.csv --true-distance 2.0 --fps 30 --snapshots audit/ --blur-faces
+      a folder color/ + depth/ recorded with the person standing at 2 m
+  egodist collect realsense --out samples.csv --duration 600
+      ten minutes from a live RealSense (pip install 'egodist[realsense]')
+  egodist collect corridor.bag --out samples.csv --resume
+      continue an interrupted run: frames already in samples.csv are not collected again
+
+Every sampled frame: MoveNet on the colour image, D_et (ear to torso point) per person, and the
+depth at the torso pixel from the aligned depth image: the pixel itself and the mean of the
+valid pixels of the 5x5 patch around it (0 and NaN are no reading). One row per person.
+
+exit status: 0 all sampled frames used; 1 finished, but some frames were skipped as bad (each
+named on stderr); 2 bad arguments or unusable source; 3 the output could not be written (rows
+already written are whole: fix it and --resume); 130 interrupted (--resume continues).
+"""
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "collect",
+        help="calibration samples (D_et + depth at the torso) from RGB-D recordings and cameras",
+        description="Record calibration samples from an RGB-D camera or recording: D_et and the "
+                    "depth at the torso point, one frame every --interval seconds (paper, Sections 4.3 and 5.3).",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("source", metavar="SOURCE",
+                   help="folder of colour + depth images, TUM RGB-D folder, ROS bag (.bag, ROS 2 bag folder), "
+                        "or a camera: realsense[:SERIAL], openni2[:INDEX]")
+    p.add_argument("--out", required=True, metavar="SAMPLES.csv", help="samples CSV to write (appended frame by frame)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an existing --out: frames of SOURCE already in it are not collected again "
+                        "(also how to add another recording to a file)")
+    g = p.add_argument_group("sampling")
+    g.add_argument("--interval", type=float, default=2.0, metavar="SECONDS",
+                   help="seconds between sampled frames: source time for recordings, wall time for cameras; "
+                        "0 = every frame (default 2, as the paper)")
+    g.add_argument("--max-depth", type=float, default=5.99, metavar="M",
+                   help="drop rows whose depth reading is at or beyond this (default 5.99, the Xtion's range)")
+    g.add_argument("--true-distance", type=float, default=None, metavar="M",
+                   help="laboratory sets: the distance the person stood at, written to every row")
+    g = p.add_argument_group("source")
+    g.add_argument("--depth-scale", type=float, default=None, metavar="UNITS",
+                   help="16-bit depth units per metre (default 1000 = millimetres; 5000 for TUM RGB-D)")
+    g.add_argument("--tolerance", type=float, default=0.02, metavar="SECONDS",
+                   help="largest colour-depth time difference when pairing by timestamp (default 0.02)")
+    g.add_argument("--fps", type=float, default=None,
+                   help="frame rate of a folder whose file names are not timestamps; camera frame rate (default 30)")
+    g.add_argument("--color-topic", metavar="TOPIC", help="bag colour topic (Image or CompressedImage)")
+    g.add_argument("--depth-topic", metavar="TOPIC", help="bag depth topic aligned to colour (16UC1 or 32FC1 Image)")
+    g.add_argument("--size", default="640x480", metavar="WxH", help="camera resolution (default 640x480)")
+    g.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+                   help="cameras: stop after this long (default: until Ctrl-C)")
+    g.add_argument("--source-name", metavar="NAME",
+                   help="the 'source' column (default: the recording's file or folder name, or the camera)")
+    add_pose_arguments(p)
+    g = p.add_argument_group("audit")
+    g.add_argument("--snapshots", metavar="DIR", help="write the annotated frames that produced rows here")
+    g.add_argument("--blur-faces", action="store_true", help="blur each head in the snapshots (as the paper did)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+    return p
+
+
+def _fail(msg: str, code: int) -> int:
+    print(f"egodist collect: {msg}", file=sys.stderr)
+    return code
+
+
+def run(args: argparse.Namespace) -> int:
+    from egodist.collect.frames import SourceError
+    from egodist.collect.live import parse_size
+    from egodist.collect.run import CollectOptions, CollectStats, OutputError, collect, existing_rows
+    from egodist.collect.sources import open_source
+    from egodist.pose.movenet import ModelError
+
+    if args.interval < 0 or not math.isfinite(args.interval):
+        return _fail("--interval must be 0 or more seconds", 2)
+    if not args.max_depth > 0:
+        return _fail("--max-depth must be > 0", 2)
+    if args.true_distance is not None and not args.true_distance > 0:
+        return _fail("--true-distance must be > 0 metres", 2)
+    if args.depth_scale is not None and not args.depth_scale > 0:
+        return _fail("--depth-scale must be > 0", 2)
+    if args.blur_faces and not args.snapshots:
+        return _fail("--blur-faces applies to --snapshots: give --snapshots DIR", 2)
+    out = Path(args.out)
+    try:
+        have = existing_rows(out) if out.is_file() else 0
+    except OSError as exc:
+        return _fail(str(exc), 2)
+    if have and not args.resume:
+        return _fail(f"{out} already holds {have} rows: pass --resume to continue it (frames of SOURCE "
+                     "already there are not collected again) or choose another --out", 2)
+    try:
+        source = open_source(
+            args.source, depth_scale=args.depth_scale, tolerance=args.tolerance, fps=args.fps,
+            color_topic=args.color_topic, depth_topic=args.depth_topic, size=parse_size(args.size),
+            duration=args.duration,
+        )
+    except SourceError as exc:
+        return _fail(str(exc), 2)
+    if args.source_name:
+        source.name = args.source_name
+    opts = CollectOptions(
+        interval=args.interval, max_depth=args.max_depth, min_score=args.min_score,
+        true_distance=math.nan if args.true_distance is None else args.true_distance,
+        snapshots=Path(args.snapshots) if args.snapshots else None, blur_faces=args.blur_faces,
+        resume=args.resume,
+    )
+    try:
+        backend = make_backend(args)
+    except ModelError as exc:
+        return _fail(str(exc), 2)
+    stats = CollectStats()
+    try:
+        collect(source, out, backend, opts, progress=not args.quiet, stats=stats)
+    except SourceError as exc:
+        print(f"egodist collect: {stats.summary()}", file=sys.stderr)
+        return _fail(str(exc), 2)
+    except OutputError as exc:
+        return _fail(str(exc), 3)
+    except KeyboardInterrupt:
+        print(f"egodist collect: interrupted; {stats.summary()}. Rows written are whole: run again "
+              "with --resume to continue", file=sys.stderr)
+        return 130
+    print(f"egodist collect: {out}: {stats.summary()}", file=sys.stderr)
+    if source.intrinsics is not None:
+        i = source.intrinsics
+        print(f"egodist collect: colour intrinsics from the source: fx={i.fx:.2f} fy={i.fy:.2f} "
+              f"cx={i.cx:.2f} cy={i.cy:.2f} at {i.width}x{i.height}", file=sys.stderr)
+    if stats.bad_frames:
+        return _fail(f"{stats.bad_frames} frames or messages were skipped as bad (named above)", 1)
+    return 0
