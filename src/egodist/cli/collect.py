@@ -120,6 +120,9 @@ def run(args: argparse.Namespace) -> int:
         return _fail(str(exc), 2)
     if args.source_name:
         source.name = args.source_name
+    if not source.timed and args.interval > 0:
+        return _fail(f"{args.source}: the frames have no timestamps (file names are not times): pass "
+                     "--fps N (the rate they were recorded at), or --interval 0 to take every frame", 2)
     opts = CollectOptions(
         interval=args.interval, max_depth=args.max_depth, min_score=args.min_score,
         true_distance=math.nan if args.true_distance is None else args.true_distance,

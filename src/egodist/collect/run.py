@@ -218,18 +218,25 @@ def blur_heads(image: np.ndarray, poses: list[Pose], min_score: float = DEFAULT_
     return out
 
 
-def _snapshot_name(frame: RGBDFrame) -> str:
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", frame.name).strip("_") + ".jpg"
+def snapshot_name(source: str, frame: RGBDFrame) -> str:
+    """SOURCE_FRAME.jpg, one flat folder for any number of sources."""
+    from egodist.sources.images import IMAGE_SUFFIXES
+
+    name = frame.name
+    stem, dot, ext = name.rpartition(".")
+    if dot and f".{ext.lower()}" in IMAGE_SUFFIXES:
+        name = stem
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", f"{source}_{name}").strip("_") + ".jpg"
 
 
-def write_snapshot(folder: Path, frame: RGBDFrame, poses, people, opts: CollectOptions) -> None:
+def write_snapshot(folder: Path, source: str, frame: RGBDFrame, poses, people, opts: CollectOptions) -> None:
     from egodist.output.annotate import annotate, write_image
     from egodist.results import ImageResult
 
     h, w = frame.color_bgr.shape[:2]
     img = blur_heads(frame.color_bgr, poses, opts.min_score) if opts.blur_faces else frame.color_bgr
     result = ImageResult(frame.name, w, h, people)
-    write_image(folder / _snapshot_name(frame), annotate(img, result, opts.min_score))
+    write_image(folder / snapshot_name(source, frame), annotate(img, result, opts.min_score))
 
 
 # -- the loop ----------------------------------------------------------------------------------
@@ -317,7 +324,7 @@ def collect(source, out: str | os.PathLike, backend, opts: CollectOptions, *, pr
                 stats.frames_with_rows += 1
                 if opts.snapshots:
                     try:
-                        write_snapshot(opts.snapshots, frame, poses, people, opts)
+                        write_snapshot(opts.snapshots, source.name, frame, poses, people, opts)
                     except OSError as exc:
                         raise _output_error(opts.snapshots, exc, stats) from None
             bar.set_postfix(stats.postfix(), refresh=False)
