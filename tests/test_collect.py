@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 from pathlib import Path
 
 import cv2
@@ -192,4 +191,3 @@ def test_existing_output_needs_resume_and_a_full_disk_is_reported(tmp_path, phot
     if Path("/dev/full").exists():  # writing there fails with ENOSPC, as on a full disk
         assert main(["collect", str(src), "--out", "/dev/full", "--interval", "0", "--quiet"]) == 3
         assert "disk full" in capsys.readouterr().err
-    assert math.isfinite(photo["d_et"])

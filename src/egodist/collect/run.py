@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from egodist.calibration.samples import COLUMNS, Sample, SampleWriter
-from egodist.collect.frames import FrameError, FrameRef, RGBDFrame, Skip, SourceError, depth_at
+from egodist.collect.frames import FrameError, RGBDFrame, Skip, SourceError, depth_at
 from egodist.collect.timing import Sampler
 from egodist.measure import DEFAULT_MIN_SCORE, measure_ear_torso
 from egodist.pose.base import KP, Pose
@@ -258,7 +258,7 @@ def collect(source, out: str | os.PathLike, backend, opts: CollectOptions, *, pr
             "(the rate they were recorded at), or --interval 0 to take every frame"
         )
     skip_until, redo = None, False
-    if opts.resume and not source.live:
+    if opts.resume and not source.live and out.is_file() and out.stat().st_size > 0:
         try:
             rp = resume_point(out, source.name)
         except OSError as exc:
@@ -272,12 +272,15 @@ def collect(source, out: str | os.PathLike, backend, opts: CollectOptions, *, pr
             except OSError as exc:
                 raise OutputError(f"{out}: cannot cut the last frame for --resume ({exc.strerror})") from None
     sampler = Sampler(opts.interval, None if (skip_until is None or redo) else skip_until)
+    if opts.snapshots:
+        try:
+            opts.snapshots.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"{opts.snapshots}: cannot make the snapshot folder ({exc.strerror})") from None
     try:
         writer = SampleWriter(out)
     except OSError as exc:
         raise _output_error(out, exc, stats) from None
-    if opts.snapshots:
-        opts.snapshots.mkdir(parents=True, exist_ok=True)
 
     bar = tqdm(total=source.total, unit="frame", desc="collect", file=sys.stderr, disable=not progress,
                dynamic_ncols=True, leave=True)
@@ -289,8 +292,9 @@ def collect(source, out: str | os.PathLike, backend, opts: CollectOptions, *, pr
             print(msg, file=log, flush=True)
 
     ok = False
+    items = iter(source)
     try:
-        for item in source:
+        for item in items:
             if isinstance(item, Skip):
                 stats.skipped[item.kind] += 1
                 stats.skipped_names.append(item.name)
@@ -330,6 +334,9 @@ def collect(source, out: str | os.PathLike, backend, opts: CollectOptions, *, pr
             bar.set_postfix(stats.postfix(), refresh=False)
         ok = True
     finally:
+        close = getattr(items, "close", None)
+        if close:
+            close()  # a camera is stopped, a bag closed, also on Ctrl-C
         bar.set_postfix(stats.postfix(), refresh=False)
         bar.close()
         try:
