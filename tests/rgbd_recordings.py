@@ -121,7 +121,8 @@ def _msgs(ts, ros1: bool):
     return image, compressed, info
 
 
-def write_bag(path: Path, ros1: bool, frames, *, bad_depth_at: int | None = None, depth_lag=0.004) -> Path:
+def write_bag(path: Path, ros1: bool, frames, *, bad_depth_at: int | None = None, depth_lag=0.004,
+              storage: str = "sqlite3") -> Path:
     """A bag with /camera/color/image_raw (Image) and/or /camera/color/image_raw/compressed,
     /camera/aligned_depth_to_color/image_raw and /camera/color/camera_info.
 
@@ -138,9 +139,9 @@ def write_bag(path: Path, ros1: bool, frames, *, bad_depth_at: int | None = None
 
         writer = Writer(path)
     else:
-        from rosbags.rosbag2 import Writer
+        from rosbags.rosbag2 import StoragePlugin, Writer
 
-        writer = Writer(path, version=9)
+        writer = Writer(path, version=9, storage_plugin=StoragePlugin[storage.upper()])
     IMG, CIMG, INFO = "sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage", "sensor_msgs/msg/CameraInfo"
     with writer:
         conns = {}

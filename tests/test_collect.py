@@ -155,12 +155,13 @@ def test_ros1_bag_image_and_16uc1(tmp_path, photo, movenet):
     assert (source.intrinsics.fx, source.intrinsics.cx, source.intrinsics.width) == (525.0, 255.5, 512)
 
 
-def test_ros2_bag_compressed_colour_and_32fc1(tmp_path, jpeg_photo, movenet):
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
+def test_ros2_bag_compressed_colour_and_32fc1(tmp_path, jpeg_photo, movenet, storage):
     pytest.importorskip("rosbags")
     d = depth_image((512, 512), jpeg_photo["torso"], invalid=np.nan).astype(np.float32)
     jpg = jpeg_photo["jpeg"]
     frames = [(1700000000.25 + 0.5 * i, None, jpg if i != 1 else jpg[: len(jpg) // 2], d, "32FC1") for i in range(4)]
-    bag = write_bag(tmp_path / "rosbag2_corridor", False, frames)
+    bag = write_bag(tmp_path / "rosbag2_corridor", False, frames, storage=storage)
     source = open_source(str(bag))
     assert source.color_topic == "/camera/color/image_raw/compressed"
     stats, log = run_collect(source, tmp_path / "s.csv", movenet, interval=0)

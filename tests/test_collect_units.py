@@ -181,10 +181,17 @@ def test_device_sources_say_what_to_install(monkeypatch):
         with pytest.raises(SourceError, match="built without OpenNI2.*WITH_OPENNI2"):
             open_source("xtion")
     try:
-        import pyrealsense2  # noqa: F401
-    except ImportError:
+        import pyrealsense2 as rs
+    except ModuleNotFoundError:
         with pytest.raises(SourceError, match=r"pip install 'egodist\[realsense\]'"):
             open_source("realsense")
+    except ImportError:  # installed without the system libraries it needs
+        with pytest.raises(SourceError, match="does not load.*libusb"):
+            open_source("realsense")
+    else:
+        if len(rs.context().query_devices()) == 0:  # the real library, no camera: configured, then refused
+            with pytest.raises(SourceError, match="cannot start the camera at 640x480 30 fps"):
+                next(iter(open_source("realsense", duration=1)))
     with pytest.raises(SourceError, match="no such file or folder, and not a camera"):
         open_source("/no/such/recording")
 

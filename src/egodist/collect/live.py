@@ -83,8 +83,11 @@ class RealSenseSource(_Live):
         super().__init__(duration)
         try:
             import pyrealsense2 as rs
-        except ImportError:
+        except ModuleNotFoundError:
             raise SourceError(f"RealSense cameras need the pyrealsense2 library: {REALSENSE_INSTALL}") from None
+        except ImportError as exc:  # installed, but a system library it links to is missing
+            raise SourceError(f"pyrealsense2 is installed but does not load ({exc}); on Debian/Ubuntu "
+                              "libusb is needed: apt install libusb-1.0-0") from None
         self.rs = rs
         self.serial, self.size, self.fps = serial, size, int(fps or 30)
         self.name = f"realsense:{serial}" if serial else "realsense"
