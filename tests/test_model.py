@@ -82,3 +82,12 @@ def test_own_model_path_loads(tmp_path, astronaut_bgr):
 def test_input_size_must_be_multiple_of_32():
     with pytest.raises(ValueError, match="multiple of 32"):
         MoveNet(input_size=300)
+
+
+def test_top_level_estimate_api(astronaut_bgr):
+    import egodist
+
+    result = egodist.estimate(astronaut_bgr, camera=egodist.CameraModel.from_hfov(50, 512, 512))
+    assert isinstance(result, egodist.ImageResult)
+    assert any(isinstance(p, egodist.PersonDistance) and p.depth_m for p in result.people)
+    assert result.to_dict()["schema"] == "egodist.estimate/1"

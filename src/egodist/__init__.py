@@ -8,8 +8,11 @@ Quick start::
         print(person.index, person.depth_m, person.reason)
 """
 
-from egodist.camera import XTION_PRO, CameraError, CameraModel, resolve_camera
+from egodist.camera import XTION_PRO, CameraError, CameraModel, HfovCamera, resolve_camera
+from egodist.pipeline import Estimator, estimate
+from egodist.results import ImageResult, PersonDistance
 
 __version__ = "0.1.0"
 
-__all__ = ["CameraModel", "CameraError", "XTION_PRO", "resolve_camera", "__version__"]
+__all__ = ["estimate", "Estimator", "ImageResult", "PersonDistance", "CameraModel", "CameraError",
+           "HfovCamera", "XTION_PRO", "resolve_camera", "__version__"]

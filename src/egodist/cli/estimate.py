@@ -198,4 +198,6 @@ def _summary(result) -> None:
     parts = []
     for p in result.people:
         parts.append(f"#{p.index} {p.depth_m:.2f} m" if p.depth_m is not None else f"#{p.index} ({p.reason})")
-    print(f"{result.path}: {len(result.people)} people" + (": " + ", ".join(parts) if parts else ""), file=sys.stderr)
+    n = len(result.people)
+    print(f"{result.path}: {n} {'person' if n == 1 else 'people'}" + (": " + ", ".join(parts) if parts else ""),
+          file=sys.stderr)
