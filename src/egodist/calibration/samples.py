@@ -21,11 +21,14 @@ Written by ``egodist collect`` (appending, flushed frame by frame), read by ``eg
 from __future__ import annotations
 
 import csv
+import difflib
 import io
 import math
 import os
-from dataclasses import astuple, dataclass, fields
+from dataclasses import astuple, dataclass, field, fields
 from pathlib import Path
+
+import numpy as np
 
 COLUMNS = (
     "timestamp",
@@ -121,3 +124,234 @@ def _truncate_torn_tail(path: Path) -> None:
             return
         cut = tail.rfind(b"\n")
         fh.truncate(size - len(tail) + cut + 1 if cut >= 0 else 0)
+
+
+# --- reading ------------------------------------------------------------------------------------
+# Numeric columns and how an empty cell is taken: the depth and true-distance cells are empty by
+# design when there is no reading, so empty -> NaN there; every other numeric cell is required.
+_FLOAT_COLUMNS = ("timestamp", "d_et_px", "depth_pixel_m", "depth_patch_m", "true_distance_m")
+_INT_COLUMNS = ("person", "image_width", "image_height")
+_OPTIONAL = ("depth_pixel_m", "depth_patch_m", "true_distance_m")
+DEPTH_COLUMNS = {"patch": "depth_patch_m", "pixel": "depth_pixel_m"}
+
+
+class SamplesError(ValueError):
+    """A samples file that cannot be read at all (missing file, missing column); names the file."""
+
+
+@dataclass(frozen=True)
+class SkippedRow:
+    file: str
+    line: int  # 1-based line number in the file (the header is line 1)
+    reason: str
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}: {self.reason}"
+
+
+@dataclass
+class SkipReport:
+    """Every row left out, with its reason; ``counts`` groups them by reason category."""
+
+    rows: list[SkippedRow] = field(default_factory=list)
+
+    def add(self, file: str, line: int, reason: str) -> None:
+        self.rows.append(SkippedRow(file, int(line), reason))
+
+    def extend(self, other: SkipReport) -> SkipReport:
+        return SkipReport(self.rows + other.rows)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        # The category is the reason up to the first ':' ("d_et_px: 'abc' is not a number" -> "d_et_px").
+        out: dict[str, int] = {}
+        for r in self.rows:
+            key = r.reason.split(":", 1)[0]
+            out[key] = out.get(key, 0) + 1
+        return dict(sorted(out.items()))
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def summary(self, limit: int = 5) -> str:
+        """One line per reason with its count, then the first ``limit`` rows by file and line."""
+        if not self.rows:
+            return "no rows skipped"
+        lines = [f"{len(self.rows)} row(s) skipped:"]
+        lines += [f"  {n:6d}  {k}" for k, n in self.counts.items()]
+        lines += [f"  e.g. {r}" for r in self.rows[:limit]]
+        if len(self.rows) > limit:
+            lines.append(f"  ... and {len(self.rows) - limit} more")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        return {"count": len(self.rows), "by_reason": self.counts,
+                "rows": [{"file": r.file, "line": r.line, "reason": r.reason} for r in self.rows]}
+
+
+@dataclass
+class SampleSet:
+    """Typed columns of the rows read (one array element per kept row), and what was skipped.
+
+    ``file_index`` indexes ``files``; ``line`` is the row's line number in that file, so every
+    later skip (empty depth, D_et <= a) can still name file and line."""
+
+    files: list[str]
+    file_index: np.ndarray
+    line: np.ndarray
+    timestamp: np.ndarray
+    source: np.ndarray
+    frame: np.ndarray
+    person: np.ndarray
+    ear_side: np.ndarray
+    d_et_px: np.ndarray
+    image_width: np.ndarray
+    image_height: np.ndarray
+    depth_pixel_m: np.ndarray
+    depth_patch_m: np.ndarray
+    true_distance_m: np.ndarray
+    skipped: SkipReport = field(default_factory=SkipReport)
+    notes: list[str] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return int(self.d_et_px.shape[0])
+
+    @property
+    def has_true_distance(self) -> bool:
+        return bool(np.isfinite(self.true_distance_m).any())
+
+    def where(self, i: int) -> tuple[str, int]:
+        return self.files[int(self.file_index[i])], int(self.line[i])
+
+    def subset(self, mask: np.ndarray) -> SampleSet:
+        """The rows where ``mask`` is true (same files, skips and notes)."""
+        arrays = {f.name: getattr(self, f.name)[mask] for f in fields(self)
+                  if isinstance(getattr(self, f.name), np.ndarray)}
+        return SampleSet(files=self.files, skipped=self.skipped, notes=list(self.notes), **arrays)
+
+    def depth(self, kind: str = "patch") -> tuple[np.ndarray, SkipReport]:
+        """The chosen depth column and a mask of the usable rows, with a counted reason per other row.
+
+        No per-row fallback from patch to pixel: the torso pixel is the centre of its own 5x5 patch,
+        so when the patch has no valid depth the pixel has none either, and mixing the two estimators
+        in one fit would only hide which one was used."""
+        if kind not in DEPTH_COLUMNS:
+            raise ValueError(f"depth must be one of {sorted(DEPTH_COLUMNS)}, got {kind!r}")
+        col = DEPTH_COLUMNS[kind]
+        values = getattr(self, col)
+        report = SkipReport()
+        ok = np.isfinite(values) & (values > 0)
+        for i in np.flatnonzero(~ok):
+            v = values[i]
+            why = "empty or NaN" if np.isnan(v) else ("infinite" if np.isinf(v) else f"{v:g} <= 0")
+            report.add(*self.where(i), f"{col} {why}")
+        return ok, report
+
+    def to_dict(self) -> dict:
+        return {"files": self.files, "rows": len(self), "skipped": self.skipped.to_dict(), "notes": self.notes}
+
+
+def read_samples(paths: str | os.PathLike | list) -> SampleSet:
+    """Read one or more samples CSV files into one ``SampleSet``.
+
+    A file that is missing, empty, or lacks a column raises ``SamplesError`` naming the file and the
+    column. A row that cannot be used (wrong field count, text in a number field, NaN or missing
+    D_et, non-positive image size) is skipped and recorded with file, line and reason; empty or NaN
+    depth / true-distance cells are kept as NaN (the collector writes them empty when there is no
+    reading) and are dealt with by the command that needs them."""
+    if isinstance(paths, (str, os.PathLike)):
+        paths = [paths]
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise SamplesError("no samples files given")
+    cols: dict[str, list] = {c: [] for c in COLUMNS}
+    file_index: list[int] = []
+    lines: list[int] = []
+    skipped = SkipReport()
+    notes: list[str] = []
+    for fi, path in enumerate(paths):
+        name = str(path)
+        try:
+            fh = open(path, encoding="utf-8", newline="")
+        except FileNotFoundError:
+            raise SamplesError(f"{name}: samples file not found") from None
+        except OSError as exc:
+            raise SamplesError(f"{name}: cannot read samples file ({exc.strerror})") from None
+        with fh:
+            reader = csv.reader(fh)
+            try:
+                header = next(reader, None)
+            except (csv.Error, UnicodeDecodeError) as exc:
+                raise SamplesError(f"{name}:1: cannot parse the header ({exc})") from None
+            if not header:
+                raise SamplesError(f"{name}: empty file, expected a header line with columns {', '.join(COLUMNS)}")
+            header = [h.strip() for h in header]
+            pos = _column_positions(name, header)
+            extra = [h for h in header if h not in COLUMNS]
+            if extra:
+                notes.append(f"{name}: ignored unknown column(s) {', '.join(map(repr, extra))}")
+            try:
+                for cells in reader:
+                    lineno = reader.line_num
+                    if not cells or cells == [""]:
+                        continue  # blank line
+                    if len(cells) != len(header):
+                        skipped.add(name, lineno, f"field count: expected {len(header)} fields, got {len(cells)}")
+                        continue
+                    row, why = _parse_row(cells, pos)
+                    if why:
+                        skipped.add(name, lineno, why)
+                        continue
+                    for c in COLUMNS:
+                        cols[c].append(row[c])
+                    file_index.append(fi)
+                    lines.append(lineno)
+            except (csv.Error, UnicodeDecodeError) as exc:
+                raise SamplesError(f"{name}:{reader.line_num}: cannot parse CSV ({exc})") from None
+    arr = {c: np.asarray(cols[c], dtype=float) for c in _FLOAT_COLUMNS}
+    arr.update({c: np.asarray(cols[c], dtype=np.int64) for c in _INT_COLUMNS})
+    arr.update({c: np.asarray(cols[c], dtype=object) for c in ("source", "frame", "ear_side")})
+    return SampleSet(files=[str(p) for p in paths], file_index=np.asarray(file_index, dtype=np.int64),
+                     line=np.asarray(lines, dtype=np.int64), skipped=skipped, notes=notes, **arr)
+
+
+def _column_positions(name: str, header: list[str]) -> dict[str, int]:
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        c = missing[0]
+        unknown = [h for h in header if h not in COLUMNS]
+        close = difflib.get_close_matches(c, unknown, n=1, cutoff=0.6)
+        hint = f" (found {close[0]!r}: misnamed?)" if close else ""
+        more = f"; also missing {', '.join(missing[1:])}" if len(missing) > 1 else ""
+        raise SamplesError(f"{name}: missing column {c!r}{hint}{more}; expected columns: {', '.join(COLUMNS)}")
+    return {c: header.index(c) for c in COLUMNS}
+
+
+def _parse_row(cells: list[str], pos: dict[str, int]) -> tuple[dict | None, str | None]:
+    row: dict = {}
+    for c in COLUMNS:
+        text = cells[pos[c]].strip()
+        if c in _FLOAT_COLUMNS:
+            if text == "":
+                if c in _OPTIONAL:
+                    row[c] = math.nan
+                    continue
+                return None, f"{c}: empty"
+            try:
+                v = float(text)
+            except ValueError:
+                return None, f"{c}: {text!r} is not a number"
+            if c not in _OPTIONAL and not math.isfinite(v):
+                return None, f"{c}: {text!r} is not a finite number"
+            row[c] = v
+        elif c in _INT_COLUMNS:
+            try:
+                v = int(text)
+            except ValueError:
+                return None, f"{c}: {text!r} is not an integer"
+            if c != "person" and v <= 0:
+                return None, f"{c}: {v} is not a positive size"
+            row[c] = v
+        else:
+            row[c] = text
+    return row, None
