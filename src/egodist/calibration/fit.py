@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from scipy import optimize, stats
 
+from egodist.calibration.refusal import Refused
 from egodist.calibration.samples import DEPTH_COLUMNS, SampleSet, SkipReport
 
 FORMS = {"paper": ("k",), "full": ("a", "b", "k")}
@@ -25,12 +26,8 @@ MIN_DEPTH_RANGE_M = 0.10  # depths spanning less than this are "one distance": k
 ASPECT_TOLERANCE = 0.02  # same as CameraModel.for_image: larger differences mean a cropped image
 
 
-class FitRefused(ValueError):
+class FitRefused(Refused):
     """The data cannot give a trustworthy fit; ``reason`` says why (printed instead of numbers)."""
-
-    def __init__(self, reason: str):
-        super().__init__(reason)
-        self.reason = reason
 
 
 @dataclass(frozen=True)

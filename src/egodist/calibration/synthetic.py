@@ -31,6 +31,7 @@ def corridor(
     a: float = 0.0,
     b: float = 0.0,
     px_sd: float = 1.0,
+    rel_sd: float = 0.0,
     d_range: tuple[float, float] = (1.0, 6.0),
     background_fraction: float = 0.0,
     background_m: float = 7.5,
@@ -41,7 +42,8 @@ def corridor(
     wall behind the person (the torso pixel falls past the silhouette), as happens in crowds."""
     rng = np.random.default_rng(seed)
     d = rng.uniform(*d_range, n)
-    d_et = a + k / (d - b) + rng.normal(0, px_sd, n)
+    # px_sd: keypoint jitter in pixels; rel_sd: proportional spread (posture, head turn, body size).
+    d_et = (a + k / (d - b)) * (1 + rng.normal(0, rel_sd, n)) + rng.normal(0, px_sd, n)
     patch = d + rng.normal(0, 1, n) * sensor_sd(d) / 5  # mean of 25 pixels
     pixel = d + rng.normal(0, 1, n) * sensor_sd(d)
     bg = rng.random(n) < background_fraction

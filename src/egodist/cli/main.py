@@ -9,11 +9,17 @@ import sys
 # Each module has register(subparsers) -> argparse.ArgumentParser whose defaults set func(args) -> int.
 COMMAND_MODULES = [
     "egodist.cli.estimate",
+    "egodist.cli.fit",
+    "egodist.cli.analyze",
+    "egodist.cli.align",
+    "egodist.cli.report",
 ]
 
 EPILOG = """examples:
   egodist estimate photo.jpg --hfov 60 --annotate out/
   egodist estimate frames/ --camera xtion-pro --out people.jsonl --csv people.csv
+  egodist fit corridor.csv --out cam.json       (then: egodist align cam.json lab.csv)
+  egodist analyze lab.csv ; egodist report corridor.csv lab.csv --out report/
   egodist <command> --help      (each command has its own examples)
 """
 
@@ -30,7 +36,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"egodist {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise  # a command whose own imports fail is a bug, not an absent command
+            continue  # a command not in this checkout (branches land one at a time)
+        module.register(sub)
     return parser
 
 

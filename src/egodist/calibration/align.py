@@ -1,0 +1,79 @@
+"""Distance alignment (paper Sec. 4.5, 5.4): true = scale * depth + offset, from a laboratory set.
+
+``method="means"`` (default, the paper's way): a line through the (mean reading, true distance)
+points of the key distances. Averaging first removes the people's natural motion, which would
+otherwise sit in the regressor and flatten the slope (regression dilution). ``method="samples"``:
+ordinary least squares over every sample, for sets without repeated key distances.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from egodist.calibration.analyze import key_groups
+from egodist.calibration.refusal import Refused
+from egodist.camera import Alignment
+
+METHODS = ("means", "samples")
+
+
+@dataclass(frozen=True)
+class AlignmentFit:
+    scale: float
+    offset: float
+    scale_se: float | None  # None with no degrees of freedom (two key distances)
+    offset_se: float | None
+    r_value: float
+    rmse_m: float  # residual of true distance on the points fitted
+    method: str
+    points: int  # key distances (means) or samples
+    n_samples: int
+    key_distances: list[float]
+
+    @property
+    def alignment(self) -> Alignment:
+        return Alignment(scale=self.scale, offset=self.offset)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def fit_alignment(measured: Any, true: Any, method: str = "means") -> AlignmentFit:
+    """Fit true = scale * measured + offset; ``measured`` is the depth reading (or estimate) per sample."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    x = np.asarray(measured, dtype=float)
+    y = np.asarray(true, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    groups = key_groups(y)
+    keys = [t for t, _ in groups]
+    if method == "means":
+        px = np.array([x[rows].mean() for _, rows in groups])
+        py = np.array(keys)
+        if px.size < 2:
+            raise Refused(f"{px.size} key distance(s) in the data: aligning scale and offset needs at least 2 "
+                          "(the paper used 1.5, 3.0 and 4.5 m)")
+    else:
+        px, py = x, y
+        if px.size < 3 or np.ptp(py) == 0:
+            raise Refused("aligning over samples needs at least 3 samples at 2 or more true distances")
+    if np.ptp(px) == 0:
+        raise Refused("every measured distance is the same: no line can be fitted")
+    lr = stats.linregress(px, py)
+    dof = px.size - 2
+    resid = py - (lr.slope * px + lr.intercept)
+    if not (math.isfinite(lr.slope) and lr.slope > 0):
+        raise Refused(f"absurd alignment: scale = {lr.slope:.4g} (true distance should grow with the reading)")
+    return AlignmentFit(
+        scale=float(lr.slope), offset=float(lr.intercept),
+        scale_se=float(lr.stderr) if dof > 0 else None,
+        offset_se=float(lr.intercept_stderr) if dof > 0 else None,
+        r_value=float(lr.rvalue), rmse_m=float(np.sqrt(np.mean(resid**2))), method=method,
+        points=int(px.size), n_samples=int(x.size), key_distances=keys,
+    )

@@ -1,0 +1,48 @@
+"""``egodist analyze``: depth-sensor and natural noise of a laboratory set (paper Sec. 5.1-5.2)."""
+
+from __future__ import annotations
+
+import argparse
+
+from egodist.calibration.analyze import analyze, format_text
+from egodist.calibration.refusal import Refused
+from egodist.cli import _calib
+
+EPILOG = """examples:
+  egodist analyze lab.csv
+      per key distance (each distinct true_distance_m): mean, SD and bias of the
+      depth reading (Table 1), D'Agostino-Pearson normality p, pixel vs 5x5 patch
+  egodist analyze still.csv moving.csv --depth pixel --json noise.json
+
+Rows without true_distance_m are skipped and counted; a set without any is refused.
+"""
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("analyze", help="noise analysis of a laboratory set (people at known distances)",
+                       description=__doc__, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("samples", nargs="+", metavar="SAMPLES", help="samples CSV file(s) with true_distance_m")
+    p.add_argument("--depth", choices=("patch", "pixel"), default="patch",
+                   help="depth column whose natural noise is analysed (default patch)")
+    p.add_argument("--json", metavar="FILE", help="write the analysis as JSON")
+    _calib.add_skip_limit(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    cmd = "analyze"
+    samples = _calib.load(cmd, args.samples)
+    if samples is None:
+        return _calib.EXIT_REFUSED
+    _calib.report_skips(cmd, samples.skipped, args.show_skipped)
+    try:
+        an = analyze(samples, args.depth)
+    except Refused as exc:
+        return _calib.error(cmd, f"refused: {exc.reason}")
+    _calib.report_skips(cmd, an.skipped, args.show_skipped)
+    print(format_text(an))
+    if args.json:
+        _calib.write_json(args.json, {"files": samples.files, "rows_skipped_on_read": samples.skipped.to_dict(),
+                                      **an.to_dict()})
+    return _calib.EXIT_OK

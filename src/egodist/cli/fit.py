@@ -1,0 +1,120 @@
+"""``egodist fit``: fit Equation (1) to calibration samples and write a camera profile."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from egodist.calibration.fit import FORMS, FitRefused, excluded_report, fit_equation1, prepare
+from egodist.camera import CameraModel
+from egodist.cli import _calib
+
+EPILOG = """examples:
+  egodist fit corridor.csv --out xtion.json
+      the paper's form, D_et = k / d, from the 5x5-patch depth; writes a profile for
+      egodist estimate --profile xtion.json
+  egodist fit day1.csv day2.csv --form full --out cam.json
+      a, b and k all free; the profile keeps the full form
+  egodist fit crowd.csv --robust soft_l1 --f-scale 2 --out cam.json
+      robust fit: residuals beyond 2 px weigh less (depth pixel on the wall behind a person)
+  egodist fit corridor.csv --depth pixel --json fit.json
+
+Both forms are fitted and printed; --form picks the one written to --out. A fit that
+cannot be trusted (too few samples, one distance only, no convergence, k <= 0, singular
+covariance) is refused with the reason and exit status 1.
+"""
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("fit", help="fit Equation (1) to calibration samples, write a camera profile",
+                       description=__doc__, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("samples", nargs="+", metavar="SAMPLES", help="samples CSV file(s) written by egodist collect")
+    p.add_argument("--depth", choices=("patch", "pixel"), default="patch",
+                   help="depth column used as d: 5x5 patch mean (default) or single torso pixel")
+    p.add_argument("--form", choices=tuple(FORMS), default="paper",
+                   help="form written to the profile: paper (a = b = 0, k free; default) or full (a, b, k free)")
+    p.add_argument("--robust", choices=("soft_l1", "huber"), default=None,
+                   help="robust loss instead of plain least squares")
+    p.add_argument("--f-scale", type=float, default=1.0, metavar="PX",
+                   help="residual (D_et pixels) beyond which the robust loss down-weights (default 1.0)")
+    p.add_argument("--out", metavar="PROFILE.json", help="write the camera profile here")
+    p.add_argument("--name", default=None, help="camera name stored in the profile (default: the file's stem)")
+    p.add_argument("--json", metavar="FILE", help="write all fit results as JSON")
+    _calib.add_skip_limit(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def _fmt(v: float) -> str:
+    if v == 0:
+        return "<1e-300"  # underflow of the tail probability, not an exact zero
+    return f"{v:.4g}" if abs(v) >= 1e-3 or v == 0 else f"{v:.2e}"
+
+
+def format_result(r) -> str:
+    lines = [f"  {'param':5s} {'value':>11s} {'std.err':>10s} {'t':>9s} {'p':>10s}"]
+    for p in r.params.values():
+        lines.append(f"  {p.name:5s} {p.value:11.4f} {p.stderr:10.4f} {p.tvalue:9.1f} {_fmt(p.pvalue):>10s}")
+    lines += [
+        f"  n = {r.n} (dof {r.dof}), loss {r.loss}" + (f", f_scale {r.f_scale:g} px" if r.loss != "linear" else ""),
+        f"  R^2 = {r.r_squared:.4f}   RMSE(D_et) = {r.rmse_px:.3f} px",
+        f"  distance from D_et vs depth: RMSE = {r.rmse_m:.3f} m = {r.rmse_pct:.2f}% "
+        f"(median |error| {r.median_abs_pct:.2f}%)",
+        f"  Spearman r_s = {r.spearman_r:.4f}, p = {_fmt(r.spearman_p)}",
+    ]
+    if r.excluded.size:
+        lines.append(f"  {r.excluded.size} sample(s) left out: D_et <= a")
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    cmd = "fit"
+    samples = _calib.load(cmd, args.samples)
+    if samples is None:
+        return _calib.EXIT_REFUSED
+    if not (math.isfinite(args.f_scale) and args.f_scale > 0):
+        return _calib.error(cmd, f"--f-scale must be a positive number of pixels, got {args.f_scale}")
+    _calib.report_skips(cmd, samples.skipped, args.show_skipped)
+    try:
+        data = prepare(samples, args.depth)
+    except FitRefused as exc:
+        return _calib.error(cmd, f"refused: {exc.reason}")
+    _calib.report_skips(cmd, data.skipped, args.show_skipped)
+    if data.rescaled:
+        print(f"egodist {cmd}: note: D_et of {data.rescaled} sample(s) rescaled to "
+              f"{data.image_size[0]}x{data.image_size[1]} (image sizes {data.sizes})", file=sys.stderr)
+    loss = args.robust or "linear"
+    results, refusals = {}, {}
+    print(f"samples: {data.d_et.size} usable of {len(samples) + len(samples.skipped)} rows in "
+          f"{len(samples.files)} file(s); depth = {args.depth}; image {data.image_size[0]}x{data.image_size[1]}")
+    for form in FORMS:
+        try:
+            results[form] = fit_equation1(data.d_et, data.depth, form=form, loss=loss, f_scale=args.f_scale)
+        except FitRefused as exc:
+            refusals[form] = exc.reason
+        title = {"paper": "paper form  D_et = k / d", "full": "full form   D_et = a + k / (d - b)"}[form]
+        print(f"\n{title}")
+        print(format_result(results[form]) if form in results else f"  refused: {refusals[form]}")
+    for form, r in results.items():
+        _calib.report_skips(cmd, excluded_report(samples, data, r), args.show_skipped)
+    if args.json:
+        _calib.write_json(args.json, {"data": data.to_dict(), "files": samples.files,
+                                      "fits": {f: r.to_dict() for f, r in results.items()},
+                                      "refused": refusals})
+    if args.form not in results:
+        return _calib.error(cmd, f"refused ({args.form} form): {refusals[args.form]}")
+    if args.out:
+        r = results[args.form]
+        model = CameraModel(
+            k=r.k, a=r.a, b=r.b, image_size=data.image_size, name=args.name or Path(args.out).stem,
+            source={"method": f"egodist fit: Equation (1), {args.form} form", "date": _calib.today(),
+                    "files": samples.files, "samples": r.n, "depth": args.depth,
+                    "image_sizes": data.sizes, "rescaled_rows": data.rescaled,
+                    "skipped_rows": len(samples.skipped) + len(data.skipped) + int(r.excluded.size),
+                    "fit": r.to_dict()},
+        )
+        model.save(args.out)
+        print(f"\nprofile written: {args.out} (k = {r.k:.4f}, a = {r.a:.4f}, b = {r.b:.4f})")
+    return _calib.EXIT_OK

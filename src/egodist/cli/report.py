@@ -1,0 +1,52 @@
+"""``egodist report``: HTML page and Markdown twin with the fit, noise tables and figures."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from egodist.calibration import report
+from egodist.cli import _calib
+
+EPILOG = """examples:
+  egodist report corridor.csv lab.csv --out report/
+      report/report.html (self-contained, figures embedded) and report/report.md with
+      fig7_depth_vs_det.png, fig4_pixel_vs_patch.png, fig5_normality.png
+  egodist report crowd.csv --robust soft_l1 --f-scale 2 --out crowd-report/
+
+Sections that need true distances (noise tables, Figures 4 and 5, alignment) are
+omitted with a note when no row has true_distance_m. The same samples give
+byte-identical files.
+"""
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("report", help="calibration report: HTML page and Markdown with figures",
+                       description=__doc__, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("samples", nargs="+", metavar="SAMPLES", help="samples CSV file(s)")
+    p.add_argument("--out", required=True, metavar="DIR", help="directory for report.html, report.md and figures")
+    p.add_argument("--depth", choices=("patch", "pixel"), default="patch", help="depth column (default patch)")
+    p.add_argument("--robust", choices=("soft_l1", "huber"), default=None, help="robust loss for the fit")
+    p.add_argument("--f-scale", type=float, default=1.0, metavar="PX", help="robust loss scale in D_et pixels")
+    p.add_argument("--title", default="egodist calibration report", help="page title")
+    _calib.add_skip_limit(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    cmd = "report"
+    samples = _calib.load(cmd, args.samples)
+    if samples is None:
+        return _calib.EXIT_REFUSED
+    if not (math.isfinite(args.f_scale) and args.f_scale > 0):
+        return _calib.error(cmd, f"--f-scale must be a positive number of pixels, got {args.f_scale}")
+    _calib.report_skips(cmd, samples.skipped, args.show_skipped)
+    rep = report.build(samples, depth=args.depth, loss=args.robust or "linear", f_scale=args.f_scale,
+                       title=args.title)
+    for form, why in rep.refused.items():
+        print(f"egodist {cmd}: {form} form refused: {why}", file=sys.stderr)
+    for path in report.write(rep, args.out):
+        print(path)
+    return _calib.EXIT_OK
