@@ -122,6 +122,7 @@ def fit_equation1(
     loss: str = "linear",
     f_scale: float = 1.0,
     max_rounds: int = 5,
+    max_nfev: int | None = None,
 ) -> FitResult:
     """Fit Equation (1) to pixel distances ``d_et`` at depths ``depth`` (metres).
 
@@ -149,7 +150,9 @@ def fit_equation1(
 
     keep = d_et > 0  # a starts at 0: D_et <= 0 has no distance in either form
     for _ in range(max_rounds):
-        x, res = _solve(d_et[keep], depth[keep], form, loss, f_scale)
+        x, res = _solve(d_et[keep], depth[keep], form, loss, f_scale, max_nfev)
+        if not x[-1] > 0:  # before dropping rows by a: with k <= 0 the curve rises and a is meaningless
+            raise FitRefused(f"absurd fit: k = {x[-1]:.4g} <= 0 (D_et should fall with distance)")
         if form == "paper":
             break
         newly = keep & (d_et <= x[0])
@@ -181,11 +184,14 @@ def fit_equation1(
         raise FitRefused("the covariance of the parameters is not finite")
 
     fitted = dict(zip(names, x))
-    if not fitted["k"] > 0:
-        raise FitRefused(f"absurd fit: k = {fitted['k']:.4g} <= 0 (D_et should fall with distance)")
     if form == "full" and res.active_mask[1] != 0:
         raise FitRefused(f"absurd fit: b = {fitted['b']:.4g} m ran into the nearest depth "
                          f"({d.min():.3g} m): Equation (1) would have its pole inside the data")
+
+    rho = stats.spearmanr(d, y)
+    if not rho.statistic < 0:
+        raise FitRefused(f"D_et does not fall with distance (Spearman r_s = {rho.statistic:.3f}): these samples "
+                         "do not follow Equation (1) (ear and torso columns swapped? wrong depth column?)")
 
     tvals = x / se
     pvals = 2 * stats.t.sf(np.abs(tvals), dof)
@@ -196,7 +202,6 @@ def fit_equation1(
     a, b, k = fitted.get("a", 0.0), fitted.get("b", 0.0), fitted["k"]
     d_hat = b + k / (y - a)  # every kept row has D_et > a
     rel = (d_hat - d) / d
-    rho = stats.spearmanr(d, y)
     return FitResult(
         form=form, params=params, n=n, dof=dof, cov=cov,
         r_squared=float(1 - np.sum(r**2) / ss_tot) if ss_tot > 0 else math.nan,
@@ -210,7 +215,7 @@ def fit_equation1(
     )
 
 
-def _solve(y: np.ndarray, d: np.ndarray, form: str, loss: str, f_scale: float):
+def _solve(y: np.ndarray, d: np.ndarray, form: str, loss: str, f_scale: float, max_nfev: int | None):
     p = len(FORMS[form])
     n = y.size
     if n <= p:
@@ -226,7 +231,7 @@ def _solve(y: np.ndarray, d: np.ndarray, form: str, loss: str, f_scale: float):
         # b must stay below the nearest depth, else the curve's pole lies inside the data.
         x0, bounds = [0.0, 0.0, k0], ([-np.inf, -np.inf, -np.inf], [np.inf, float(d.min()) * (1 - 1e-6), np.inf])
     res = optimize.least_squares(lambda x: _model(x, d, form) - y, x0, bounds=bounds, method="trf",
-                                 loss=loss, f_scale=f_scale, x_scale="jac")
+                                 loss=loss, f_scale=f_scale, x_scale="jac", max_nfev=max_nfev)
     if not res.success or res.status <= 0:
         raise FitRefused(f"the fit did not converge ({res.message})")
     if not np.isfinite(res.x).all():
