@@ -1,0 +1,112 @@
+"""The calibration commands end to end through egodist.cli.main.main."""
+
+import json
+
+import pytest
+from conftest import row
+
+from egodist.calibration import synthetic
+from egodist.camera import Alignment, CameraModel
+from egodist.cli.main import main
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    synthetic.write(d / "corridor.csv", synthetic.corridor(1000, px_sd=2.0, seed=21))
+    synthetic.write(d / "lab.csv", synthetic.laboratory(seed=22))
+    return d
+
+
+def test_fit_writes_a_profile_that_loads(data, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1767225600")  # 2026-01-01
+    out = tmp_path / "cam.json"
+    assert main(["fit", str(data / "corridor.csv"), "--out", str(out), "--json", str(tmp_path / "fit.json")]) == 0
+    text = capsys.readouterr().out
+    assert "paper form" in text and "full form" in text and "Spearman" in text
+    cam = CameraModel.load(out)
+    assert cam.image_size == (640, 480) and cam.a == 0 and cam.b == 0
+    fit = json.loads((tmp_path / "fit.json").read_text())["fits"]["paper"]
+    assert cam.k == pytest.approx(fit["k"]) and abs(cam.k - synthetic.PAPER_K) < 3 * fit["params"]["k"]["stderr"]
+    assert cam.source["samples"] == 1000 and cam.source["date"] == "2026-01-01"
+    assert cam.source["fit"]["spearman_r"] < -0.9 and cam.source["depth"] == "patch"
+    assert cam.name == "cam"
+    # the profile estimates distance: D_et = k / 2 m gives 2 m
+    assert cam.depth(cam.k / 2.0) == pytest.approx(2.0)
+
+
+def test_fit_full_form_profile(data, tmp_path):
+    out = tmp_path / "full.json"
+    assert main(["fit", str(data / "corridor.csv"), "--form", "full", "--robust", "huber", "--out", str(out)]) == 0
+    cam = CameraModel.load(out)
+    assert cam.source["fit"]["form"] == "full" and cam.source["fit"]["loss"] == "huber"
+    assert cam.k == pytest.approx(cam.source["fit"]["k"]) and cam.a == pytest.approx(cam.source["fit"]["a"])
+
+
+def test_align_stores_an_alignment(data, tmp_path, capsys):
+    prof = tmp_path / "cam.json"
+    assert main(["fit", str(data / "corridor.csv"), "--out", str(prof)]) == 0
+    before = CameraModel.load(prof)
+    assert before.alignment == Alignment()
+    assert main(["align", str(prof), str(data / "lab.csv")]) == 0
+    assert "true =" in capsys.readouterr().out
+    cam = CameraModel.load(prof)
+    assert cam.k == before.k
+    assert cam.alignment.scale == pytest.approx(3.0 / 3.14, abs=0.02)
+    assert cam.source["alignment"]["method"] == "means" and cam.source["alignment"]["points"] == 3
+    # estimates now come out in true distance: the mean reading at 3 m maps to about 3 m
+    assert cam.alignment.apply(3.12) == pytest.approx(3.0, abs=0.03)
+    assert main(["align", str(prof), str(data / "lab.csv"), "--method", "samples", "--against", "estimate",
+                 "--out", str(tmp_path / "b.json")]) == 0
+    assert CameraModel.load(tmp_path / "b.json").source["alignment"]["against"] == "estimate"
+
+
+def test_analyze_prints_table_and_writes_json(data, tmp_path, capsys):
+    assert main(["analyze", str(data / "lab.csv"), "--json", str(tmp_path / "a.json")]) == 0
+    out = capsys.readouterr().out
+    assert "4.5 m" in out and "normality p" in out
+    doc = json.loads((tmp_path / "a.json").read_text())
+    assert [k["true_m"] for k in doc["key_distances"]] == [1.5, 3.0, 4.5]
+    assert doc["pooled_rel_bias"] == pytest.approx(0.0356, abs=0.004)
+
+
+def test_report_command(data, tmp_path, capsys):
+    assert main(["report", str(data / "corridor.csv"), str(data / "lab.csv"), "--out", str(tmp_path / "r")]) == 0
+    assert (tmp_path / "r" / "report.html").exists() and (tmp_path / "r" / "fig5_normality.png").exists()
+
+
+def test_refusals_exit_non_zero_with_the_reason_on_stderr(data, tmp_path, write_csv, capsys):
+    one = write_csv("one.csv", [row(true_distance_m="3.0", depth_patch_m=f"{3 + i / 50:.3f}") for i in range(10)])
+    out = tmp_path / "never.json"
+    assert main(["fit", str(one), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "egodist fit: refused: every sample is at one distance" in err
+    assert not out.exists()
+    two = write_csv("two.csv", [row(), row(depth_patch_m="3.0", d_et_px="34")])
+    assert main(["fit", str(two), "--form", "full", "--out", str(out)]) == 1
+    assert "refused (full form): 2 usable sample(s) for 3 parameter(s)" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["analyze", str(data / "corridor.csv")]) == 1
+    assert "no row has a true_distance_m" in capsys.readouterr().err
+
+
+def test_bad_files_are_named_on_stderr(data, tmp_path, write_csv, capsys):
+    bad = write_csv("bad.csv", [row(d_et_px="abc")])
+    assert main(["fit", str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert f"{bad}:2: d_et_px: 'abc' is not a number" in err
+    missing = tmp_path / "missing.csv"
+    missing.write_text("timestamp,source\n1,x\n")
+    assert main(["analyze", str(missing)]) == 1
+    assert f"egodist analyze: {missing}: missing column 'frame'" in capsys.readouterr().err
+    assert main(["align", str(tmp_path / "nope.json"), str(data / "lab.csv")]) == 1
+    assert "camera profile not found" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("cmd", ["fit", "analyze", "align", "report"])
+def test_help_has_examples(cmd, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([cmd, "--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert "examples:" in out and f"egodist {cmd} " in out
