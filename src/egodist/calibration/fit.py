@@ -239,6 +239,11 @@ def _solve(y: np.ndarray, d: np.ndarray, form: str, loss: str, f_scale: float, m
     return res.x, res
 
 
+def format_p(p: float) -> str:
+    """'= 0.0123' or '< 1e-300' (a tail probability that underflowed is not an exact zero)."""
+    return "< 1e-300" if p == 0 else f"= {p:.3g}"
+
+
 # --- from samples to arrays ---------------------------------------------------------------------
 @dataclass
 class FitData:

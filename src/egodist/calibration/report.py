@@ -25,7 +25,7 @@ from scipy import stats  # noqa: E402
 from egodist.atomic import atomic_write_bytes, atomic_write_text  # noqa: E402
 from egodist.calibration.align import AlignmentFit, fit_alignment  # noqa: E402
 from egodist.calibration.analyze import Analysis, analyze, key_groups, table_rows  # noqa: E402
-from egodist.calibration.fit import FORMS, FitData, FitRefused, FitResult, fit_equation1, prepare  # noqa: E402
+from egodist.calibration.fit import FORMS, FitData, FitRefused, FitResult, fit_equation1, format_p, prepare  # noqa: E402
 from egodist.calibration.refusal import Refused  # noqa: E402
 from egodist.calibration.samples import DEPTH_COLUMNS, SampleSet  # noqa: E402
 
@@ -131,13 +131,13 @@ def _blocks(rep: Report) -> list[tuple[str, list[str], list[list[str]], list[str
             continue
         r = rep.fits[form]
         head = ["parameter", "value", "std. error", "t", "p"]
-        prow = [[p.name, f"{p.value:.4f}", f"{p.stderr:.4f}", f"{p.tvalue:.1f}", f"{p.pvalue:.3g}"]
+        prow = [[p.name, f"{p.value:.4f}", f"{p.stderr:.4f}", f"{p.tvalue:.1f}", format_p(p.pvalue).lstrip("= ")]
                 for p in r.params.values()]
         paras = [f"n = {r.n} (dof {r.dof}); loss {r.loss}" + (f", f_scale {r.f_scale:g} px" if r.loss != "linear" else ""),
                  f"R² = {r.r_squared:.4f}; RMSE of D_et = {r.rmse_px:.3f} px",
                  f"Distance from D_et vs depth reading: RMSE {r.rmse_m:.3f} m ({r.rmse_pct:.2f}% of distance; "
                  f"median |error| {r.median_abs_pct:.2f}%)",
-                 f"Spearman r_s = {r.spearman_r:.4f} (p = {r.spearman_p:.3g}); paper: r_s = -0.9264, k = 102.94 (σ 0.43)"]
+                 f"Spearman r_s = {r.spearman_r:.4f} (p {format_p(r.spearman_p)}); paper: r_s = -0.9264, k = 102.94 (σ 0.43)"]
         if r.excluded.size:
             paras.append(f"{r.excluded.size} sample(s) left out because D_et <= a.")
         blocks.append((label, head, prow, paras))

@@ -7,7 +7,7 @@ import math
 import sys
 from pathlib import Path
 
-from egodist.calibration.fit import FORMS, FitRefused, excluded_report, fit_equation1, prepare
+from egodist.calibration.fit import FORMS, FitRefused, excluded_report, fit_equation1, format_p, prepare
 from egodist.camera import CameraModel
 from egodist.cli import _calib
 
@@ -62,7 +62,7 @@ def format_result(r) -> str:
         f"  R^2 = {r.r_squared:.4f}   RMSE(D_et) = {r.rmse_px:.3f} px",
         f"  distance from D_et vs depth: RMSE = {r.rmse_m:.3f} m = {r.rmse_pct:.2f}% "
         f"(median |error| {r.median_abs_pct:.2f}%)",
-        f"  Spearman r_s = {r.spearman_r:.4f}, p = {_fmt(r.spearman_p)}",
+        f"  Spearman r_s = {r.spearman_r:.4f}, p {format_p(r.spearman_p)}",
     ]
     if r.excluded.size:
         lines.append(f"  {r.excluded.size} sample(s) left out: D_et <= a")
