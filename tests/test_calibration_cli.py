@@ -35,6 +35,15 @@ def test_fit_writes_a_profile_that_loads(data, tmp_path, capsys, monkeypatch):
     assert cam.depth(cam.k / 2.0) == pytest.approx(2.0)
 
 
+def test_fit_can_keep_a_cameras_intrinsics(data, tmp_path):
+    out = tmp_path / "i.json"
+    assert main(["fit", str(data / "corridor.csv"), "--intrinsics", "xtion-pro", "--out", str(out)]) == 0
+    cam = CameraModel.load(out)
+    assert cam.has_intrinsics and cam.fx == pytest.approx(570.3) and cam.cx == pytest.approx(319.5)
+    assert cam.source["intrinsics"] == "xtion-pro" and cam.bearing_deg(319.5) == pytest.approx(0.0)
+    assert main(["fit", str(data / "corridor.csv"), "--intrinsics", "nope", "--out", str(out)]) == 1
+
+
 def test_fit_full_form_profile(data, tmp_path):
     out = tmp_path / "full.json"
     assert main(["fit", str(data / "corridor.csv"), "--form", "full", "--robust", "huber", "--out", str(out)]) == 0

@@ -101,3 +101,9 @@ def test_depth_selection_counts_nan_zero_and_negative(write_csv):
                        6: "depth_patch_m empty or NaN", 7: "depth_patch_m infinite"}
     ok_px, rep_px = ss.depth("pixel")
     assert ok_px.all() and len(rep_px) == 0
+
+
+def test_a_spreadsheet_byte_order_mark_is_not_part_of_the_first_name(tmp_path):
+    p = tmp_path / "bom.csv"
+    p.write_bytes(b"\xef\xbb\xbf" + (",".join(COLUMNS) + "\n0,s,0,0,left,40,640,480,2.5,2.5,\n").encode())
+    assert read_samples([p]).d_et_px.tolist() == [40.0]

@@ -272,7 +272,7 @@ def read_samples(paths: str | os.PathLike | list) -> SampleSet:
     for fi, path in enumerate(paths):
         name = str(path)
         try:
-            fh = open(path, encoding="utf-8", newline="")
+            fh = open(path, encoding="utf-8-sig", newline="")  # -sig: a spreadsheet's BOM is not part of a name
         except FileNotFoundError:
             raise SamplesError(f"{name}: samples file not found") from None
         except OSError as exc:

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from egodist.calibration.fit import FORMS, FitRefused, excluded_report, fit_equation1, format_p, prepare
-from egodist.camera import CameraModel
+from egodist.camera import CameraError, CameraModel, resolve_camera
 from egodist.cli import _calib
 
 EPILOG = """examples:
@@ -20,6 +20,8 @@ EPILOG = """examples:
   egodist fit crowd.csv --robust soft_l1 --f-scale 2 --out cam.json
       robust fit: residuals beyond 2 px weigh less (depth pixel on the wall behind a person)
   egodist fit corridor.csv --depth pixel --json fit.json
+  egodist fit corridor.csv --intrinsics xtion-pro --out cam.json
+      keep the camera's fx, fy, cx, cy in the profile (range and bearing)
 
 Both forms are fitted and printed; --form picks the one written to --out. A fit that
 cannot be trusted (too few samples, one distance only, no convergence, k <= 0, singular
@@ -40,6 +42,9 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--f-scale", type=float, default=1.0, metavar="PX",
                    help="residual (D_et pixels) beyond which the robust loss down-weights (default 1.0)")
     p.add_argument("--out", metavar="PROFILE.json", help="write the camera profile here")
+    p.add_argument("--intrinsics", metavar="CAMERA", default=None,
+                   help="copy fx, fy, cx, cy (scaled to the samples' image size) from a built-in camera or profile, "
+                        "so estimates also get range and bearing")
     p.add_argument("--name", default=None, help="camera name stored in the profile (default: the file's stem)")
     p.add_argument("--json", metavar="FILE", help="write all fit results as JSON")
     _calib.add_skip_limit(p)
@@ -107,13 +112,20 @@ def run(args) -> int:
         return _calib.error(cmd, f"refused ({args.form} form): {refusals[args.form]}")
     if args.out:
         r = results[args.form]
+        intr = {}
+        if args.intrinsics:
+            try:
+                base = resolve_camera(args.intrinsics).for_image(*data.image_size)
+            except CameraError as exc:
+                return _calib.error(cmd, f"--intrinsics: {exc}")
+            intr = {n: getattr(base, n) for n in ("fx", "fy", "cx", "cy")}
         model = CameraModel(
-            k=r.k, a=r.a, b=r.b, image_size=data.image_size, name=args.name or Path(args.out).stem,
+            k=r.k, a=r.a, b=r.b, image_size=data.image_size, name=args.name or Path(args.out).stem, **intr,
             source={"method": f"egodist fit: Equation (1), {args.form} form", "date": _calib.today(),
                     "files": samples.files, "samples": r.n, "depth": args.depth,
                     "image_sizes": data.sizes, "rescaled_rows": data.rescaled,
                     "skipped_rows": len(samples.skipped) + len(data.skipped) + int(r.excluded.size),
-                    "fit": r.to_dict()},
+                    "intrinsics": args.intrinsics, "fit": r.to_dict()},
         )
         model.save(args.out)
         print(f"\nprofile written: {args.out} (k = {r.k:.4f}, a = {r.a:.4f}, b = {r.b:.4f})")
