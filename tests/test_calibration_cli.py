@@ -70,6 +70,14 @@ def test_align_stores_an_alignment(data, tmp_path, capsys):
     assert CameraModel.load(tmp_path / "b.json").source["alignment"]["against"] == "estimate"
 
 
+def test_align_counts_rows_without_true_distance(data, tmp_path, capsys):
+    prof = tmp_path / "cam.json"
+    assert main(["fit", str(data / "corridor.csv"), "--out", str(prof)]) == 0
+    capsys.readouterr()
+    assert main(["align", str(prof), str(data / "lab.csv"), str(data / "corridor.csv")]) == 0
+    assert "1000  true_distance_m empty" in capsys.readouterr().err
+
+
 def test_analyze_prints_table_and_writes_json(data, tmp_path, capsys):
     assert main(["analyze", str(data / "lab.csv"), "--json", str(tmp_path / "a.json")]) == 0
     out = capsys.readouterr().out

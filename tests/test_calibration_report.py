@@ -57,8 +57,10 @@ def test_report_is_deterministic(files, tmp_path):
 
 
 def test_sections_needing_true_distance_are_omitted_with_a_note(files, tmp_path):
+    _write(files, tmp_path / "c")  # an earlier report with laboratory figures in the same folder
     rep, paths = _write(files[:1], tmp_path / "c")
     assert sorted(p.name for p in paths) == ["fig7_depth_vs_det.png", "report.html", "report.md"]
+    assert sorted(p.name for p in (tmp_path / "c").iterdir()) == sorted(p.name for p in paths)
     md = (tmp_path / "c" / "report.md").read_text()
     assert "Noise at the key distances" not in md
     assert "have no true_distance_m" in md and "omitted" in md
@@ -70,3 +72,22 @@ def test_refused_fit_is_reported_not_printed_as_numbers(tmp_path):
     assert not rep.fits and "every sample is at one distance" in rep.refused["paper"]
     md = (tmp_path / "d" / "report.md").read_text()
     assert "Refused: every sample is at one distance" in md
+
+
+def test_report_is_identical_across_processes(files, tmp_path):
+    # Another interpreter with another hash seed: nothing may depend on set/dict order or the clock.
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import egodist
+
+    src = str(Path(egodist.__file__).parents[1])
+    for seed, out in (("1", "p1"), ("2", "p2")):
+        env = {**os.environ, "PYTHONHASHSEED": seed, "PYTHONPATH": src}
+        subprocess.run([sys.executable, "-m", "egodist.cli.main", "report", *map(str, files),
+                        "--out", str(tmp_path / out)], check=True, env=env, capture_output=True)
+    a, b = sorted((tmp_path / "p1").iterdir()), sorted((tmp_path / "p2").iterdir())
+    assert [p.name for p in a] == [p.name for p in b] and len(a) == 5
+    assert all(p.read_bytes() == q.read_bytes() for p, q in zip(a, b))

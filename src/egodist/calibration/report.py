@@ -36,6 +36,7 @@ RC = {
     "image.cmap": "viridis",
 }
 PNG_METADATA = {"Software": None}
+FIGURE_NAMES = {"fig7_depth_vs_det.png", "fig4_pixel_vs_patch.png", "fig5_normality.png"}
 
 
 @dataclass
@@ -100,6 +101,8 @@ def write(rep: Report, out_dir: str | Path) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
+    for name in FIGURE_NAMES - {f.name for f in rep.figures}:
+        (out / name).unlink(missing_ok=True)  # a figure of an earlier run would not match this report
     for f in rep.figures:
         atomic_write_bytes(out / f.name, f.png)
         written.append(out / f.name)

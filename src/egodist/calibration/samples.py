@@ -223,12 +223,6 @@ class SampleSet:
     def where(self, i: int) -> tuple[str, int]:
         return self.files[int(self.file_index[i])], int(self.line[i])
 
-    def subset(self, mask: np.ndarray) -> SampleSet:
-        """The rows where ``mask`` is true (same files, skips and notes)."""
-        arrays = {f.name: getattr(self, f.name)[mask] for f in fields(self)
-                  if isinstance(getattr(self, f.name), np.ndarray)}
-        return SampleSet(files=self.files, skipped=self.skipped, notes=list(self.notes), **arrays)
-
     def depth(self, kind: str = "patch") -> tuple[np.ndarray, SkipReport]:
         """The chosen depth column and a mask of the usable rows, with a counted reason per other row.
 

@@ -63,6 +63,8 @@ def run(args) -> int:
             measured, skipped = _estimates(profile, samples)
         except CameraError as exc:
             return _calib.error(cmd, f"{args.profile}: {exc}")
+    for i in np.flatnonzero(np.isfinite(measured) & ~np.isfinite(samples.true_distance_m)):
+        skipped.add(*samples.where(i), "true_distance_m empty")
     _calib.report_skips(cmd, skipped, args.show_skipped)
     try:
         fit = fit_alignment(measured, samples.true_distance_m, args.method)
