@@ -164,7 +164,8 @@ def fit_equation1(
     n = int(keep.sum())
     excluded = np.flatnonzero(~keep)
     if excluded.size > 0.5 * d_et.size:
-        raise FitRefused(f"{excluded.size} of {d_et.size} samples have D_et <= a = {x[0]:.3g} px: "
+        a_now = x[0] if form == "full" else 0.0
+        raise FitRefused(f"{excluded.size} of {d_et.size} samples have D_et <= a = {a_now:.3g} px: "
                          "Equation (1) gives them no distance")
     y, d = d_et[keep], depth[keep]
 
