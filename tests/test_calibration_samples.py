@@ -81,12 +81,14 @@ def test_bad_rows_are_skipped_and_counted_with_file_and_line(write_csv):
     assert ss.line.tolist() == [2, 9]
     lines = {r.line: r.reason for r in ss.skipped.rows}
     assert set(lines) == {3, 4, 5, 6, 7, 8}
-    assert lines[3] == "d_et_px: 'abc' is not a number"
-    assert "not a finite number" in lines[4]
-    assert lines[6] == "depth_patch_m: 'two' is not a number"
-    assert ss.skipped.counts == {"d_et_px": 2, "depth_patch_m": 1, "field count": 1, "image_width": 1, "person": 1}
+    assert lines[3] == "d_et_px not a number: 'abc'"
+    assert lines[4] == "d_et_px not finite: 'nan'"
+    assert lines[6] == "depth_patch_m not a number: 'two'"
+    assert ss.skipped.counts == {"d_et_px not a number": 1, "d_et_px not finite": 1, "depth_patch_m not a number": 1,
+                                 "field count": 1, "image_width not positive": 1, "person not an integer": 1}
     assert all(r.file == str(p) for r in ss.skipped.rows)
-    assert f"{p}:3: d_et_px" in ss.skipped.summary(limit=10)
+    summary = ss.skipped.summary(limit=10)
+    assert f"{p}:3: d_et_px not a number: 'abc'" in summary and summary.startswith("6 row(s) skipped:")
 
 
 def test_depth_selection_counts_nan_zero_and_negative(write_csv):
@@ -97,8 +99,9 @@ def test_depth_selection_counts_nan_zero_and_negative(write_csv):
     ok, rep = ss.depth("patch")
     assert ok.tolist() == [True, False, False, False, False, False]
     reasons = {r.line: r.reason for r in rep.rows}
-    assert reasons == {3: "depth_patch_m empty or NaN", 4: "depth_patch_m 0 <= 0", 5: "depth_patch_m -1.5 <= 0",
+    assert reasons == {3: "depth_patch_m empty or NaN", 4: "depth_patch_m <= 0: 0", 5: "depth_patch_m <= 0: -1.5",
                        6: "depth_patch_m empty or NaN", 7: "depth_patch_m infinite"}
+    assert rep.counts == {"depth_patch_m <= 0": 2, "depth_patch_m empty or NaN": 2, "depth_patch_m infinite": 1}
     ok_px, rep_px = ss.depth("pixel")
     assert ok_px.all() and len(rep_px) == 0
 

@@ -163,7 +163,7 @@ class SkipReport:
 
     @property
     def counts(self) -> dict[str, int]:
-        # The category is the reason up to the first ':' ("d_et_px: 'abc' is not a number" -> "d_et_px").
+        # The category is the reason up to the first ':' ("d_et_px not a number: 'abc'" -> "d_et_px not a number").
         out: dict[str, int] = {}
         for r in self.rows:
             key = r.reason.split(":", 1)[0]
@@ -173,14 +173,14 @@ class SkipReport:
     def __len__(self) -> int:
         return len(self.rows)
 
-    def summary(self, limit: int = 5) -> str:
+    def summary(self, limit: int = 5, label: str = "") -> str:
         """One line per reason with its count, then the first ``limit`` rows by file and line."""
         if not self.rows:
             return "no rows skipped"
-        lines = [f"{len(self.rows)} row(s) skipped:"]
+        lines = [f"{len(self.rows)} row(s) skipped{' ' + label if label else ''}:"]
         lines += [f"  {n:6d}  {k}" for k, n in self.counts.items()]
         lines += [f"  e.g. {r}" for r in self.rows[:limit]]
-        if len(self.rows) > limit:
+        if 0 < limit < len(self.rows):
             lines.append(f"  ... and {len(self.rows) - limit} more")
         return "\n".join(lines)
 
@@ -237,7 +237,7 @@ class SampleSet:
         ok = np.isfinite(values) & (values > 0)
         for i in np.flatnonzero(~ok):
             v = values[i]
-            why = "empty or NaN" if np.isnan(v) else ("infinite" if np.isinf(v) else f"{v:g} <= 0")
+            why = "empty or NaN" if np.isnan(v) else ("infinite" if np.isinf(v) else f"<= 0: {v:g}")
             report.add(*self.where(i), f"{col} {why}")
         return ok, report
 
@@ -330,21 +330,21 @@ def _parse_row(cells: list[str], pos: dict[str, int]) -> tuple[dict | None, str 
                 if c in _OPTIONAL:
                     row[c] = math.nan
                     continue
-                return None, f"{c}: empty"
+                return None, f"{c} empty"
             try:
                 v = float(text)
             except ValueError:
-                return None, f"{c}: {text!r} is not a number"
+                return None, f"{c} not a number: {text!r}"
             if c not in _OPTIONAL and not math.isfinite(v):
-                return None, f"{c}: {text!r} is not a finite number"
+                return None, f"{c} not finite: {text!r}"
             row[c] = v
         elif c in _INT_COLUMNS:
             try:
                 v = int(text)
             except ValueError:
-                return None, f"{c}: {text!r} is not an integer"
+                return None, f"{c} not an integer: {text!r}"
             if c != "person" and v <= 0:
-                return None, f"{c}: {v} is not a positive size"
+                return None, f"{c} not positive: {v}"
             row[c] = v
         else:
             row[c] = text

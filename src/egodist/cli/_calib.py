@@ -31,10 +31,10 @@ def load(command: str, paths: list[str]) -> SampleSet | None:
     return samples
 
 
-def report_skips(command: str, skipped: SkipReport, limit: int) -> None:
+def report_skips(command: str, skipped: SkipReport, limit: int, label: str = "") -> None:
     """Every skip is counted on stderr, with the first ``limit`` rows by file and line."""
     if len(skipped):
-        for line in skipped.summary(limit).splitlines():
+        for line in skipped.summary(limit, label).splitlines():
             print(f"egodist {command}: {line}", file=sys.stderr)
 
 

@@ -52,7 +52,7 @@ def run(args) -> int:
     samples = _calib.load(cmd, args.samples)
     if samples is None:
         return _calib.EXIT_REFUSED
-    _calib.report_skips(cmd, samples.skipped, args.show_skipped)
+    _calib.report_skips(cmd, samples.skipped, args.show_skipped, "while reading")
     if not samples.has_true_distance:
         return _calib.error(cmd, "refused: no row has a true_distance_m: alignment needs a laboratory set")
     if args.against == "sensor":
@@ -65,7 +65,7 @@ def run(args) -> int:
             return _calib.error(cmd, f"{args.profile}: {exc}")
     for i in np.flatnonzero(np.isfinite(measured) & ~np.isfinite(samples.true_distance_m)):
         skipped.add(*samples.where(i), "true_distance_m empty")
-    _calib.report_skips(cmd, skipped, args.show_skipped)
+    _calib.report_skips(cmd, skipped, args.show_skipped, "from the alignment")
     try:
         fit = fit_alignment(measured, samples.true_distance_m, args.method)
     except Refused as exc:

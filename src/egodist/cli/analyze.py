@@ -35,12 +35,12 @@ def run(args) -> int:
     samples = _calib.load(cmd, args.samples)
     if samples is None:
         return _calib.EXIT_REFUSED
-    _calib.report_skips(cmd, samples.skipped, args.show_skipped)
+    _calib.report_skips(cmd, samples.skipped, args.show_skipped, "while reading")
     try:
         an = analyze(samples, args.depth)
     except Refused as exc:
         return _calib.error(cmd, f"refused: {exc.reason}")
-    _calib.report_skips(cmd, an.skipped, args.show_skipped)
+    _calib.report_skips(cmd, an.skipped, args.show_skipped, "from the analysis")
     print(format_text(an))
     if args.json:
         _calib.write_json(args.json, {"files": samples.files, "rows_skipped_on_read": samples.skipped.to_dict(),

@@ -81,12 +81,12 @@ def run(args) -> int:
         return _calib.EXIT_REFUSED
     if not (math.isfinite(args.f_scale) and args.f_scale > 0):
         return _calib.error(cmd, f"--f-scale must be a positive number of pixels, got {args.f_scale}")
-    _calib.report_skips(cmd, samples.skipped, args.show_skipped)
+    _calib.report_skips(cmd, samples.skipped, args.show_skipped, "while reading")
     try:
         data = prepare(samples, args.depth)
     except FitRefused as exc:
         return _calib.error(cmd, f"refused: {exc.reason}")
-    _calib.report_skips(cmd, data.skipped, args.show_skipped)
+    _calib.report_skips(cmd, data.skipped, args.show_skipped, f"without a valid {args.depth} depth")
     if data.rescaled:
         print(f"egodist {cmd}: note: D_et of {data.rescaled} sample(s) rescaled to "
               f"{data.image_size[0]}x{data.image_size[1]} (image sizes {data.sizes})", file=sys.stderr)
@@ -103,7 +103,7 @@ def run(args) -> int:
         print(f"\n{title}")
         print(format_result(results[form]) if form in results else f"  refused: {refusals[form]}")
     for form, r in results.items():
-        _calib.report_skips(cmd, excluded_report(samples, data, r), args.show_skipped)
+        _calib.report_skips(cmd, excluded_report(samples, data, r), args.show_skipped, f"by the {form} form fit")
     if args.json:
         _calib.write_json(args.json, {"data": data.to_dict(), "files": samples.files,
                                       "fits": {f: r.to_dict() for f, r in results.items()},

@@ -42,7 +42,7 @@ def run(args) -> int:
         return _calib.EXIT_REFUSED
     if not (math.isfinite(args.f_scale) and args.f_scale > 0):
         return _calib.error(cmd, f"--f-scale must be a positive number of pixels, got {args.f_scale}")
-    _calib.report_skips(cmd, samples.skipped, args.show_skipped)
+    _calib.report_skips(cmd, samples.skipped, args.show_skipped, "while reading")
     rep = report.build(samples, depth=args.depth, loss=args.robust or "linear", f_scale=args.f_scale,
                        title=args.title)
     for form, why in rep.refused.items():
