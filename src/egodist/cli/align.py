@@ -27,7 +27,7 @@ After this, egodist estimate --profile cam.json reports true distance.
 
 def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("align", help="store a depth -> true distance alignment in a camera profile",
-                       description=__doc__, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       description=__doc__.replace("``", ""), epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("profile", metavar="PROFILE", help="camera profile written by egodist fit")
     p.add_argument("samples", nargs="+", metavar="SAMPLES", help="laboratory samples CSV file(s) with true_distance_m")
     p.add_argument("--method", choices=METHODS, default="means",

@@ -23,7 +23,7 @@ byte-identical files.
 
 def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("report", help="calibration report: HTML page and Markdown with figures",
-                       description=__doc__, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       description=__doc__.replace("``", ""), epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("samples", nargs="+", metavar="SAMPLES", help="samples CSV file(s)")
     p.add_argument("--out", required=True, metavar="DIR", help="directory for report.html, report.md and figures")
     p.add_argument("--depth", choices=("patch", "pixel"), default="patch", help="depth column (default patch)")
