@@ -158,9 +158,6 @@ class SkipReport:
     def add(self, file: str, line: int, reason: str) -> None:
         self.rows.append(SkippedRow(file, int(line), reason))
 
-    def extend(self, other: SkipReport) -> SkipReport:
-        return SkipReport(self.rows + other.rows)
-
     @property
     def counts(self) -> dict[str, int]:
         # The category is the reason up to the first ':' ("d_et_px not a number: 'abc'" -> "d_et_px not a number").

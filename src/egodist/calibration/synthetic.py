@@ -87,7 +87,8 @@ def laboratory(
 
 
 def write(path, samples: list[Sample]) -> None:
-    """Write samples in the collector's format (through SampleWriter, as ``egodist collect`` does)."""
+    """Write samples in the collector's format through SampleWriter, as ``egodist collect`` does
+    (so an existing file is appended to)."""
     from egodist.calibration.samples import SampleWriter
 
     with SampleWriter(path) as w:
