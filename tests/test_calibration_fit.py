@@ -168,3 +168,10 @@ def test_rows_without_the_chosen_depth_are_counted(write_csv):
     data = prepare(read_samples([write_csv("x.csv", rows)]), "patch")
     assert data.d_et.size == 4 and data.skipped.counts == {"depth_patch_m empty or NaN": 1}
     assert prepare(read_samples([write_csv("y.csv", rows)]), "pixel").d_et.size == 5
+
+
+def test_refuses_files_without_rows(write_csv):
+    with pytest.raises(FitRefused, match="no samples"):
+        prepare(read_samples([write_csv("h.csv", [])]))
+    with pytest.raises(FitRefused, match="no usable samples .no row has a valid depth_patch_m"):
+        prepare(read_samples([write_csv("e.csv", [row(depth_patch_m="")])]))

@@ -270,8 +270,10 @@ def prepare(samples: SampleSet, depth: str = "patch") -> FitData:
     Mixed image sizes: D_et scales with the image width for the same lens, so rows at another size
     are rescaled to the most common size (ties: the larger). Sizes with another aspect ratio are
     refused: a cropped image is not the same lens mapping."""
+    if len(samples) == 0:
+        raise FitRefused("no samples: the files have no data rows, or every row was skipped")
     ok, skipped = samples.depth(depth)
-    if len(samples) and samples.has_true_distance:
+    if samples.has_true_distance:
         t = samples.true_distance_m[ok]
         t = t[np.isfinite(t)]
         if t.size == ok.sum() and t.size > 0 and np.unique(np.round(t, 6)).size == 1:
