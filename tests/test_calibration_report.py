@@ -57,7 +57,9 @@ def test_report_is_deterministic(files, tmp_path):
 
 
 def test_sections_needing_true_distance_are_omitted_with_a_note(files, tmp_path):
-    _write(files, tmp_path / "c")  # an earlier report with laboratory figures in the same folder
+    (tmp_path / "c").mkdir()
+    for stale in ("fig4_pixel_vs_patch.png", "fig5_normality.png"):  # left by an earlier laboratory report
+        (tmp_path / "c" / stale).write_bytes(PNG)
     rep, paths = _write(files[:1], tmp_path / "c")
     assert sorted(p.name for p in paths) == ["fig7_depth_vs_det.png", "report.html", "report.md"]
     assert sorted(p.name for p in (tmp_path / "c").iterdir()) == sorted(p.name for p in paths)
@@ -75,7 +77,8 @@ def test_refused_fit_is_reported_not_printed_as_numbers(tmp_path):
 
 
 def test_report_is_identical_across_processes(files, tmp_path):
-    # Another interpreter with another hash seed: nothing may depend on set/dict order or the clock.
+    # Another interpreter with a fixed hash seed (this one's is random): nothing may depend on set or
+    # dict order, or on the clock.
     import os
     import subprocess
     import sys
@@ -84,10 +87,12 @@ def test_report_is_identical_across_processes(files, tmp_path):
     import egodist
 
     src = str(Path(egodist.__file__).parents[1])
-    for seed, out in (("1", "p1"), ("2", "p2")):
-        env = {**os.environ, "PYTHONHASHSEED": seed, "PYTHONPATH": src}
-        subprocess.run([sys.executable, "-m", "egodist.cli.main", "report", *map(str, files),
-                        "--out", str(tmp_path / out)], check=True, env=env, capture_output=True)
-    a, b = sorted((tmp_path / "p1").iterdir()), sorted((tmp_path / "p2").iterdir())
+    proc = subprocess.Popen([sys.executable, "-m", "egodist.cli.main", "report", *map(str, files),
+                             "--out", str(tmp_path / "p")], env={**os.environ, "PYTHONHASHSEED": "1", "PYTHONPATH": src},
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _write(files, tmp_path / "here")  # while the other process runs
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err.decode()
+    a, b = sorted((tmp_path / "p").iterdir()), sorted((tmp_path / "here").iterdir())
     assert [p.name for p in a] == [p.name for p in b] and len(a) == 5
     assert all(p.read_bytes() == q.read_bytes() for p, q in zip(a, b))
