@@ -73,7 +73,8 @@ def run(args) -> int:
     se = lambda v: "" if v is None else f" (SE {v:.4f})"  # noqa: E731
     print(f"alignment ({fit.method}, {fit.points} points from {fit.n_samples} samples, key distances "
           f"{', '.join(f'{k:g}' for k in fit.key_distances)} m):")
-    print(f"  true = {fit.scale:.5f}{se(fit.scale_se)} * {args.against} + {fit.offset:+.5f}{se(fit.offset_se)} m")
+    sign = "-" if fit.offset < 0 else "+"
+    print(f"  true = {fit.scale:.5f}{se(fit.scale_se)} * {args.against} {sign} {abs(fit.offset):.5f}{se(fit.offset_se)} m")
     print(f"  r = {fit.r_value:.5f}, residual RMSE {fit.rmse_m:.4f} m")
     if profile.alignment != Alignment():
         print(f"  replaces the previous alignment scale {profile.alignment.scale:g}, offset {profile.alignment.offset:g}")
