@@ -9,11 +9,17 @@ import sys
 # Each module has register(subparsers) -> argparse.ArgumentParser whose defaults set func(args) -> int.
 COMMAND_MODULES = [
     "egodist.cli.estimate",
+    "egodist.cli.fit",
+    "egodist.cli.analyze",
+    "egodist.cli.align",
+    "egodist.cli.report",
 ]
 
 EPILOG = """examples:
   egodist estimate photo.jpg --hfov 60 --annotate out/
   egodist estimate frames/ --camera xtion-pro --out people.jsonl --csv people.csv
+  egodist fit corridor.csv --out cam.json       (then: egodist align cam.json lab.csv)
+  egodist analyze lab.csv ; egodist report corridor.csv lab.csv --out report/
   egodist <command> --help      (each command has its own examples)
 """
 
