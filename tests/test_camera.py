@@ -102,3 +102,14 @@ def test_bad_profile_files(tmp_path, text, match):
 def test_missing_profile(tmp_path):
     with pytest.raises(CameraError, match="not found"):
         CameraModel.load(tmp_path / "nope.json")
+
+
+def test_written_files_get_normal_permissions(tmp_path):
+    import os
+    import stat
+
+    path = tmp_path / "p.json"
+    CameraModel(k=100.0).save(path)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask
