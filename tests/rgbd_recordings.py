@@ -22,13 +22,15 @@ def expected_patch(depth: float) -> float:
     return (22 * depth + depth + ODD) / 23
 
 
-def depth_image(shape, torso_uv, depth: float = DEPTH, invalid=0.0) -> np.ndarray:
-    """float64 metres; ``invalid`` (0 or NaN) where there is no reading."""
+def depth_image(shape, torso_uv, depth: float = DEPTH, invalid=0.0, holes: bool = True) -> np.ndarray:
+    """float64 metres; ``invalid`` (0 or NaN) where there is no reading; ``holes=False``: no odd
+    pixels in the patch (pixel and patch both read ``depth``)."""
     h, w = shape[:2]
     u, v = (int(round(c)) for c in torso_uv)
     d = np.full((h, w), invalid, np.float64)
     if depth > 0:
         d[max(0, v - HALF): v + HALF + 1, max(0, u - HALF): u + HALF + 1] = depth
+    if depth > 0 and holes:
         d[v - 2, u - 2] = invalid
         d[v + 1, u + 2] = invalid
         d[v - 2, u + 1] = depth + ODD

@@ -192,3 +192,46 @@ def test_existing_output_needs_resume_and_a_full_disk_is_reported(tmp_path, phot
     if Path("/dev/full").exists():  # writing there fails with ENOSPC, as on a full disk
         assert main(["collect", str(src), "--out", "/dev/full", "--interval", "0", "--quiet"]) == 3
         assert "disk full" in capsys.readouterr().err
+
+
+def test_collected_samples_feed_egodist_fit(tmp_path, photo, capsys):
+    """End to end: the person at four distances (the photo shrunk as a pinhole camera would show
+    it, depth = 1.5 m / scale), collected, then fitted by 'egodist fit': its k is the k of these
+    rows (D_et x depth, the paper's form), so fit read D_et and the patch depth from our columns."""
+    import json
+
+    scales = (0.75, 0.65, 0.55, 0.45)  # smaller than the photo: the whole upper body is in view
+    root = tmp_path / "lab"
+    (root / "color").mkdir(parents=True)
+    (root / "depth").mkdir()
+    for i, s in enumerate(scales):
+        side = int(round(512 * s))
+        off = (512 - side) // 2
+        img = np.full((512, 512, 3), 114, np.uint8)
+        img[off:off + side, off:off + side] = cv2.resize(photo["bgr"], (side, side), interpolation=cv2.INTER_AREA)
+        torso = (off + photo["torso"][0] * s, off + photo["torso"][1] * s)
+        stem = f"{1700000000 + 2.0 * i:.6f}"
+        (root / "color" / f"{stem}.png").write_bytes(png(img))
+        (root / "depth" / f"{stem}.png").write_bytes(png(to_u16(depth_image(img.shape, torso, 1.5 / s, holes=False), 1000)))
+    out = tmp_path / "samples.csv"
+    assert main(["collect", str(root), "--out", str(out), "--quiet"]) == 0, capsys.readouterr().err
+    got = rows(out)
+    assert [float(r["depth_patch_m"]) for r in got] == pytest.approx([1.5 / s for s in scales], abs=1e-3)
+    products = [float(r["d_et_px"]) * float(r["depth_patch_m"]) for r in got]
+    assert main(["fit", str(out), "--json", str(tmp_path / "fit.json")]) == 0, capsys.readouterr().err
+    k = _find_k(json.loads((tmp_path / "fit.json").read_text()))
+    assert k == pytest.approx(float(np.mean(products)), rel=0.03)
+
+
+def _find_k(obj):
+    """The first k in fit's JSON (searched, so the test does not pin fit's layout)."""
+    if isinstance(obj, dict):
+        if isinstance(obj.get("k"), (int, float)):
+            return obj["k"]
+        obj = list(obj.values())
+    if isinstance(obj, list):
+        for v in obj:
+            k = _find_k(v)
+            if k is not None:
+                return k
+    return None
