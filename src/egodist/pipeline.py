@@ -52,14 +52,17 @@ def log_normal_intervals(depth: float, rel_sd: float) -> dict:
     }
 
 
-METHODS: dict[str, Method] = {"paper": paper_distance}
+from egodist.fusion.estimator import fused_distance, torso_distance  # noqa: E402
+
+METHODS: dict[str, Method] = {"paper": paper_distance, "fused": fused_distance, "torso": torso_distance}
+DEFAULT_METHOD = "fused"
 
 
 def people_from_poses(
     poses: list[Pose],
     camera: CameraModel,
     *,
-    method: str = "paper",
+    method: str = DEFAULT_METHOD,
     min_score: float = DEFAULT_MIN_SCORE,
 ) -> list[PersonDistance]:
     """Distances for poses already found in an image of the camera's size."""
@@ -83,7 +86,8 @@ class Estimator:
         camera: built-in name (``"xtion-pro"``), profile path, dict or CameraModel. Its k is
             scaled to each image's resolution.
         backend: a PoseBackend; None = MoveNet with the bundled model.
-        method: ``"paper"`` (ear-torso cue, Equation 1) or another registered method.
+        method: ``"fused"`` (default: every body segment combined, see egodist.fusion), ``"paper"``
+            (the ear-torso cue alone, Equation 1), ``"torso"`` (a 0.48 m shoulder-hip segment).
         min_score: keypoint confidence needed to use a point.
     """
 
@@ -92,7 +96,7 @@ class Estimator:
         camera: str | os.PathLike | CameraModel | dict | None = "xtion-pro",
         backend: PoseBackend | None = None,
         *,
-        method: str = "paper",
+        method: str = DEFAULT_METHOD,
         min_score: float = DEFAULT_MIN_SCORE,
     ):
         if method not in METHODS:
@@ -145,7 +149,7 @@ def estimate(
     camera: str | os.PathLike | CameraModel | dict | None = "xtion-pro",
     *,
     backend: PoseBackend | None = None,
-    method: str = "paper",
+    method: str = DEFAULT_METHOD,
     min_score: float = DEFAULT_MIN_SCORE,
 ) -> ImageResult:
     """Distance to every person in one image. See ``Estimator`` for the arguments.

@@ -1,0 +1,275 @@
+#!/usr/bin/env python3
+"""Accuracy of egodist against 3D ground truth on the real sets in shared/data.
+
+For each pose backend (MoveNet, and YOLO11n-pose when its ONNX export exists), with and without
+tiling, runs the pose model once per image and every distance method on the same poses:
+  paper  - the paper's ear-torso cue, k = fx * L from the image's true intrinsics
+  torso  - geometric baseline: a 0.48 m mid-shoulder to mid-hip segment
+  fused  - egodist's fused estimator (all segments, robust, with intervals)
+Matching: a detection <-> a ground-truth person by 2D box IoU >= 0.3 (KITTI, nuScenes), the
+most confident detection for single-person sets (Human3.6M). Ground truth: depth z of the torso
+(KITTI/nuScenes neck = 0.82 of the height; H3.6M thorax joint), range to the 3D box centre (pelvis).
+
+    python benchmarks/accuracy.py                      # ../shared/data, out/bench-accuracy
+    python benchmarks/accuracy.py --backend movenet --tiles off --data DIR --out DIR
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from egodist.atomic import atomic_write_bytes, atomic_write_text  # noqa: E402
+from egodist.datasets import READERS, DatasetError, box_iou  # noqa: E402
+from egodist.pipeline import people_from_poses  # noqa: E402
+from egodist.sources.images import ImageError, read_image  # noqa: E402
+
+METHODS = ("paper", "torso", "fused")
+BUCKETS = ((0, 7), (7, 15), (15, 30), (30, math.inf))
+IOU_MIN = 0.3
+
+
+def make_backend(name: str, input_size: int | None, tiles: str):
+    from egodist.pose.tiles import Tiled
+
+    if name == "movenet":
+        from egodist.pose.movenet import DEFAULT_INPUT_SIZE, MoveNet
+
+        base = MoveNet(input_size=input_size or DEFAULT_INPUT_SIZE, num_threads=2)
+    elif name == "yolo":
+        from egodist.pose.yolo import DEFAULT_INPUT_SIZE, YoloPose, default_onnx_path
+
+        if not default_onnx_path().exists():
+            return None, f"yolo skipped: no ONNX export at {default_onnx_path()} (run 'egodist models export-yolo')"
+        base = YoloPose(input_size=input_size or DEFAULT_INPUT_SIZE, num_threads=2)
+    else:
+        return None, f"unknown backend {name!r}"
+    if tiles == "off":
+        return base, None
+    return Tiled(base, mode=tiles, tile_px=384), None  # same tiles for both backends
+
+
+def match(frame, poses):
+    """[(gt person, pose or None)] for one frame."""
+    if frame.single_person:
+        best = max(poses, key=lambda p: p.score, default=None)
+        return [(frame.people[0], best)]
+    pairs = sorted(((box_iou(p.box, g.box), gi, pi) for gi, g in enumerate(frame.people)
+                    for pi, p in enumerate(poses)), reverse=True)
+    used_g, used_p, out = set(), set(), {}
+    for iou, gi, pi in pairs:
+        if iou < IOU_MIN:
+            break
+        if gi in used_g or pi in used_p:
+            continue
+        used_g.add(gi), used_p.add(pi)
+        out[gi] = poses[pi]
+    return [(g, out.get(gi)) for gi, g in enumerate(frame.people)]
+
+
+def run_config(frames, backend, label):
+    rows, t_pose = [], 0.0
+    for frame in frames:
+        try:
+            img = read_image(frame.image_path)
+        except ImageError as exc:
+            print(f"accuracy: {exc}", file=sys.stderr)
+            continue
+        t0 = time.perf_counter()
+        poses = backend(img)
+        t_pose += time.perf_counter() - t0
+        cam = frame.camera()
+        for gt, pose in match(frame, poses):
+            row = {"config": label, "dataset": frame.dataset, "image": frame.name, "category": gt.category,
+                   "gt_depth_m": round(gt.depth_m, 3), "gt_range_m": round(gt.range_m, 3), "matched": pose is not None}
+            if pose is not None:
+                for m in METHODS:
+                    p = people_from_poses([pose], cam, method=m)[0]
+                    row[m] = {"depth_m": p.depth_m, "range_m": p.range_m, "i68": p.interval68_m, "i95": p.interval95_m,
+                              "reason": p.reason}
+                    if m == "fused":
+                        row[m]["cues"] = p.cues
+            rows.append(row)
+    return rows, t_pose / max(len(frames), 1)
+
+
+def metrics(rows, method):
+    """Metrics over rows that have an estimate of ``method``."""
+    est = [r for r in rows if r["matched"] and r[method]["depth_m"] is not None]
+    n_gt = len(rows)
+    out = {"n_gt": n_gt, "n": len(est), "recall": (len(est) / n_gt) if n_gt else float("nan")}
+    if not est:
+        return out
+    gt = np.array([r["gt_depth_m"] for r in est])
+    pr = np.array([r[method]["depth_m"] for r in est])
+    err = pr - gt
+    ae = np.abs(err)
+    out.update(ale=float(ae.mean()), mare=float((ae / gt).mean() * 100), bias=float(err.mean()),
+               alp05=float((ae <= 0.5).mean() * 100), alp1=float((ae <= 1).mean() * 100),
+               alp2=float((ae <= 2).mean() * 100))
+    rng = [(r[method]["range_m"], r["gt_range_m"]) for r in est if r[method]["range_m"] is not None]
+    if rng:
+        out["range_ale"] = float(np.mean([abs(a - b) for a, b in rng]))
+    for key, name in (("i68", "cov68"), ("i95", "cov95")):
+        iv = [(r[method][key], r["gt_depth_m"]) for r in est if r[method][key]]
+        if iv:
+            out[name] = float(np.mean([lo <= g <= hi for (lo, hi), g in iv]) * 100)
+    return out
+
+
+def fmt(v, nd=2, pct=False):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return f"{v:.0f}%" if pct else f"{v:.{nd}f}"
+
+
+def table(rows_by_config, timings):
+    head = ("| config | set | method | people | recall | ALE m | MARE | bias m | ≤0.5 m | ≤1 m | ≤2 m | "
+            "range ALE m | cov68 | cov95 |\n|" + "---|" * 14)
+    lines = [head]
+    for label, rows in rows_by_config.items():
+        groups = [("all", rows)] + [(d, [r for r in rows if r["dataset"] == d])
+                                    for d in sorted({r["dataset"] for r in rows})]
+        groups += [(f"{lo:g}-{hi:g} m", [r for r in rows if lo <= r["gt_depth_m"] < hi]) for lo, hi in BUCKETS]
+        for gname, grows in groups:
+            if not grows:
+                continue
+            for m in METHODS:
+                s = metrics(grows, m)
+                lines.append(f"| {label} | {gname} | {m} | {s['n']}/{s['n_gt']} | {fmt(s['recall'] * 100, pct=True)} | "
+                             f"{fmt(s.get('ale'))} | {fmt(s.get('mare'), pct=True)} | {fmt(s.get('bias'))} | "
+                             f"{fmt(s.get('alp05'), pct=True)} | {fmt(s.get('alp1'), pct=True)} | "
+                             f"{fmt(s.get('alp2'), pct=True)} | {fmt(s.get('range_ale'))} | "
+                             f"{fmt(s.get('cov68'), pct=True)} | {fmt(s.get('cov95'), pct=True)} |")
+    lines.append("")
+    lines.append("| config | pose time per image (ms) | people matched |\n|---|---|---|")
+    for label, rows in rows_by_config.items():
+        lines.append(f"| {label} | {timings[label] * 1000:.0f} | {sum(r['matched'] for r in rows)}/{len(rows)} |")
+    return "\n".join(lines)
+
+
+def paired(rows):
+    """Fused vs paper MARE on the people both estimated; fused MARE on h36m; coverage of fused 68%."""
+    both = [r for r in rows if r["matched"] and r["paper"]["depth_m"] and r["fused"]["depth_m"]]
+    if not both:
+        return None
+    rel = lambda r, m: abs(r[m]["depth_m"] - r["gt_depth_m"]) / r["gt_depth_m"]  # noqa: E731
+    paper = float(np.mean([rel(r, "paper") for r in both]) * 100)
+    fused = float(np.mean([rel(r, "fused") for r in both]) * 100)
+    h = [rel(r, "fused") for r in rows if r["dataset"] == "h36m" and r["matched"] and r["fused"]["depth_m"]]
+    f = metrics(rows, "fused")
+    return {"n": len(both), "paper_mare": paper, "fused_mare": fused, "reduction": 100 * (1 - fused / paper),
+            "h36m_fused_mare": float(np.mean(h) * 100) if h else None, "fused_cov68": f.get("cov68")}
+
+
+def plot(rows_by_config, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(rows_by_config), figsize=(5 * len(rows_by_config), 4), squeeze=False)
+    for ax, (label, rows) in zip(axes[0], rows_by_config.items()):
+        for m, mk in zip(METHODS, "osD"):
+            pts = [(r["gt_depth_m"], 100 * (r[m]["depth_m"] - r["gt_depth_m"]) / r["gt_depth_m"])
+                   for r in rows if r["matched"] and r[m]["depth_m"]]
+            if pts:
+                x, y = zip(*pts)
+                ax.scatter(x, y, marker=mk, label=m, alpha=0.75)
+        fused = [r for r in rows if r["matched"] and r["fused"]["depth_m"] and r["fused"]["i68"]]
+        for r in fused:
+            lo, hi = r["fused"]["i68"]
+            g = r["gt_depth_m"]
+            ax.plot([g, g], [100 * (lo - g) / g, 100 * (hi - g) / g], color="C2", alpha=0.4, lw=3)
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_xscale("log")
+        ax.set_xlabel("true depth (m)")
+        ax.set_ylabel("depth error (%)")
+        ax.set_title(label)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    default_data = Path(os.environ.get("EGODIST_DATA") or ROOT.parent / "shared" / "data")
+    ap.add_argument("--data", type=Path, default=default_data,
+                    help="folder laid out as shared/data (default $EGODIST_DATA or ../shared/data)")
+    ap.add_argument("--out", type=Path, default=ROOT / "out" / "bench-accuracy")
+    ap.add_argument("--backend", default="movenet,yolo", help="comma list of movenet, yolo")
+    ap.add_argument("--tiles", default="off,auto", help="comma list of off, auto, on (each a separate run)")
+    ap.add_argument("--input-size", type=int, default=None, help="model input long side (default per backend)")
+    args = ap.parse_args(argv)
+
+    if not args.data.is_dir():
+        print(f"accuracy: no data folder at {args.data}; skipping (give --data DIR)")
+        return 0
+    frames = []
+    for name, reader in READERS.items():
+        d = args.data / name
+        if not d.is_dir():
+            print(f"accuracy: {d} absent; skipping that set")
+            continue
+        try:
+            frames += reader(d)
+        except DatasetError as exc:
+            print(f"accuracy: {exc}; skipping that set", file=sys.stderr)
+    if not frames:
+        print("accuracy: no frames found; nothing to do")
+        return 0
+
+    rows_by_config, timings = {}, {}
+    for bname in [b.strip() for b in args.backend.split(",") if b.strip()]:
+        for tiles in [t.strip() for t in args.tiles.split(",") if t.strip()]:
+            backend, msg = make_backend(bname, args.input_size, tiles)
+            if backend is None:
+                print(f"accuracy: {msg}")
+                break
+            label = bname if tiles == "off" else f"{bname}+tiles({tiles})"
+            backend(read_image(frames[0].image_path))  # warm-up, not timed
+            rows, t = run_config(frames, backend, label)
+            rows_by_config[label], timings[label] = rows, t
+    if not rows_by_config:
+        return 0
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    md = table(rows_by_config, timings)
+    summary = {label: paired(rows) for label, rows in rows_by_config.items()}
+    stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    machine = f"{platform.machine()}, {os.cpu_count()} CPU cores, {platform.python_version()}"
+    lines = [f"# egodist accuracy benchmark\n\n{stamp}; {machine}; data {args.data}\n", md, "",
+             "## Fused vs paper on the same matched people", "",
+             "| config | people | paper MARE | fused MARE | reduction | fused MARE h36m | fused cov68 |", "|---|---|---|---|---|---|---|"]
+    for label, s in summary.items():
+        if s:
+            lines.append(f"| {label} | {s['n']} | {s['paper_mare']:.1f}% | {s['fused_mare']:.1f}% | {s['reduction']:.0f}% | "
+                         f"{fmt(s['h36m_fused_mare'], 1)}% | {fmt(s['fused_cov68'], pct=True)} |")
+    text = "\n".join(lines) + "\n"
+    atomic_write_text(args.out / "accuracy.md", text)
+    atomic_write_text(args.out / "people.jsonl", "".join(json.dumps(r, default=float) + "\n"
+                                                          for rows in rows_by_config.values() for r in rows))
+    plot(rows_by_config, args.out / "error_vs_distance.png")
+    print(text)
+    print(f"wrote {args.out}/accuracy.md, people.jsonl, error_vs_distance.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
