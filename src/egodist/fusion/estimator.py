@@ -24,8 +24,11 @@ from egodist.fusion import priors as P
 from egodist.measure import DEFAULT_MIN_SCORE, measure_ear_torso
 from egodist.pose.base import KP, Pose
 
+BASELINE_TORSO_M = 0.48  # the geometric baseline's fixed shoulder-hip length
 # Straight-line / path length from head to ankles needed to call a body "standing straight".
 STRAIGHTNESS = 0.9
+# ... and thigh and shank at least this fraction of the length the torso's scale predicts.
+LEG_RATIO_MIN = 0.7
 # One global factor on every cue's SD for model error the terms leave out (docs/accuracy.md).
 INTERVAL_SCALE = 1.0
 
@@ -145,7 +148,12 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> list[Cue]:
             chain = [pts.mid(head), pts.mid(shoulders), pts.mid(hips), pts.mid(knees), pts.mid(ankles)]
             path = sum(float(np.hypot(*(p - q))) for p, q in zip(chain, chain[1:]))
             straight = float(np.hypot(*(chain[0] - chain[-1])))
-            if path > 0 and straight / path >= STRAIGHTNESS:
+            # ... and legs not foreshortened against the torso (a seated person facing the camera
+            # has a straight image path, but thighs that all but vanish).
+            scale = {c.name: c.length_px / c.length_m for c in cues}
+            legs_ok = all(scale.get(n, 0.0) >= LEG_RATIO_MIN * scale["shoulder_hip"]
+                          for n in ("hip_knee", "knee_ankle")) if "shoulder_hip" in scale else False
+            if path > 0 and straight / path >= STRAIGHTNESS and legs_ok:
                 add("ear_ankle", head, ankles, extra=extra, note=f"straightness {straight / path:.2f}")
     return cues
 
@@ -339,9 +347,9 @@ def torso_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
         return out
     c = cues[0]
     fx, fy = _fx_fy(camera)
-    depth = c.length_m * _focal_along(c.direction, fx, fy) / c.length_px
+    depth = BASELINE_TORSO_M * _focal_along(c.direction, fx, fy) / c.length_px
     sd_kp = keypoint_sd_px(depth, math.sqrt(fx * fy), camera.image_size)
     log_sd = math.sqrt(float(cue_covariance([c], sd_kp)[0, 0]) + math.log1p(c.prior.cv) ** 2)
-    out.update(depth_m=depth, cues=[{"cue": c.name, "length_px": round(c.length_px, 2), "prior_m": c.length_m}],
+    out.update(depth_m=depth, cues=[{"cue": c.name, "length_px": round(c.length_px, 2), "prior_m": BASELINE_TORSO_M}],
                **log_intervals(depth, log_sd))
     return out

@@ -76,8 +76,8 @@ def _winter(a: str, b: str, cv: float, note: str = "") -> tuple[float, float]:
     return length, cv * length
 
 
-_torso = (0.473, 0.028)  # Winter (0.818-0.530) H = 0.487 m at acromion level; COCO's shoulder point
-# sits ~1.5 cm lower (shoulder joint centre), hence 0.473 m; CV 6%. (The geometric baseline keeps 0.48.)
+# Shoulder keypoints are taken at acromion height, as the ear-torso length (tragion - acromion) has it.
+_torso = _winter("shoulder", "hip", 0.06)  # 0.288 H = 0.487 m; CV 6%. (The geometric baseline uses 0.48.)
 _thigh = _winter("hip", "knee", 0.065)
 _shank = _winter("knee", "ankle", 0.065)
 _height = ((EAR_HEIGHT_RATIO - WINTER["ankle"]) * STATURE_M, 0.052 * (EAR_HEIGHT_RATIO - WINTER["ankle"]) * STATURE_M)
@@ -85,7 +85,7 @@ _height = ((EAR_HEIGHT_RATIO - WINTER["ankle"]) * STATURE_M, 0.052 * (EAR_HEIGHT
 PRIORS: dict[str, SegmentPrior] = {
     "ear_torso": SegmentPrior("ear_torso", EAR_TORSO_M, EAR_TORSO_SD_M,
                               "ANSUR II tragion - acromion height (men and women, even mix)"),
-    "shoulder_hip": SegmentPrior("shoulder_hip", *_torso, "Winter 0.288 H x ANSUR II stature, less 1.5 cm"),
+    "shoulder_hip": SegmentPrior("shoulder_hip", *_torso, "Winter 0.288 H x ANSUR II stature, CV 6%"),
     # SD of the sum with correlation ~0.5 between the parts: sqrt(a^2 + b^2 + a b).
     "ear_hip": SegmentPrior("ear_hip", _torso[0] + EAR_TORSO_M,
                             math.sqrt(_torso[1] ** 2 + EAR_TORSO_SD_M ** 2 + _torso[1] * EAR_TORSO_SD_M),
