@@ -179,6 +179,7 @@ def plot(rows_by_config, path):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, axes = plt.subplots(1, len(rows_by_config), figsize=(5 * len(rows_by_config), 4), squeeze=False)
     for ax, (label, rows) in zip(axes[0], rows_by_config.items()):
@@ -195,6 +196,9 @@ def plot(rows_by_config, path):
             ax.plot([g, g], [100 * (lo - g) / g, 100 * (hi - g) / g], color="C2", alpha=0.4, lw=3)
         ax.axhline(0, color="k", lw=0.5)
         ax.set_xscale("log")
+        ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xticks([t for t in (4, 5, 7, 10, 15, 20, 30, 50) if t <= max(r["gt_depth_m"] for r in rows) * 1.3])
         ax.set_xlabel("true depth (m)")
         ax.set_ylabel("depth error (%)")
         ax.set_title(label)
