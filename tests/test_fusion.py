@@ -82,10 +82,10 @@ def test_missing_legs_and_missing_everything():
 
 def test_only_ear_and_hips_uses_ear_hip():
     pts = place(standing(), 0.0, 7.0)
-    keep = {"left_ear", "left_shoulder", "left_hip", "right_hip"}
+    keep = {"left_ear", "left_hip", "right_hip"}  # shoulders hidden (e.g. behind a table edge)
     out = fused_distance(pose_of(pts, missing=tuple(n for n in KP if n not in keep)), CAM)
     names = {c["cue"] for c in out["cues"]}
-    assert "ear_hip" in names and "ear_torso" not in names  # ear-torso needs both shoulders
+    assert names == {"ear_hip"}
     assert rel_err(out["depth_m"], torso_depth(pts)) < 0.06
 
 
@@ -167,3 +167,14 @@ def test_fuse_reports_nothing_without_cues():
     pts = place(standing(), 0.0, 6.0)
     f, cues = fuse(pose_of(pts, missing=tuple(KP)), CAM)
     assert f is None and cues == []
+
+
+def test_profile_with_one_side_visible_uses_that_side():
+    pts = place(standing(), 0.0, 6.0, yaw_deg=90)
+    hidden = ("right_ear", "right_eye", "right_shoulder", "right_elbow", "right_wrist", "right_hip",
+              "right_knee", "right_ankle")
+    out = fused_distance(pose_of(pts, missing=hidden), CAM)
+    cues = {c["cue"]: c for c in out["cues"]}
+    assert cues["shoulder_hip"]["note"] == "left side"
+    assert cues["ear_torso"]["note"] == "along torso axis, one shoulder" and "ear_hip" not in cues
+    assert rel_err(out["depth_m"], torso_depth(pts)) < 0.06

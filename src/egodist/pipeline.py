@@ -85,7 +85,8 @@ class Estimator:
     Args:
         camera: built-in name (``"xtion-pro"``), profile path, dict or CameraModel. Its k is
             scaled to each image's resolution.
-        backend: a PoseBackend; None = MoveNet with the bundled model.
+        backend: a PoseBackend; None = MoveNet with the bundled model, also run on tiles when
+            the image is large (egodist.pose.tiles).
         method: ``"fused"`` (default: every body segment combined, see egodist.fusion), ``"paper"``
             (the ear-torso cue alone, Equation 1), ``"torso"`` (a 0.48 m shoulder-hip segment).
         min_score: keypoint confidence needed to use a point.
@@ -110,8 +111,10 @@ class Estimator:
     def backend(self) -> PoseBackend:
         if self._backend is None:
             from egodist.pose.movenet import MoveNet
+            from egodist.pose.tiles import Tiled
 
-            self._backend = MoveNet()
+            # Tiles only for large images (long side >= 3 model inputs): small far people.
+            self._backend = Tiled(MoveNet(), mode="auto")
         return self._backend
 
     def camera_for(self, width: int, height: int) -> CameraModel:

@@ -4,8 +4,9 @@ For a segment of real length L seen at normalised image length l (pixels / focal
 pinhole camera gives depth z = L / l when the segment is roughly parallel to the image plane.
 Each cue's log-depth y_i = log z + s + e_i + n_i: s is the person's overall size (shared by all
 cues, so it never averages out), e_i the segment's own proportion, n_i keypoint noise
-(propagated from per-keypoint noise through the segment's geometry, so cues that share a keypoint
-are correlated). The cues are combined by a posterior over log-depth in which each cue is
+(propagated from per-keypoint noise through the segment's geometry; cues that share keypoints are
+correlated, so ear-hip, which repeats ear-torso + shoulder-hip, is used only when one of them is
+missing, and each cue enters with its own variance). The cues are combined by a posterior over log-depth in which each cue is
 clean, foreshortened or wrong: foreshortening only ever shortens a segment (a seated person's
 thighs, a bent knee, a leaning torso), which makes its depth too LARGE, so the prior has a tail on
 the far side only; a wrong keypoint can go either way. The 68% / 95% intervals are quantiles of
@@ -107,19 +108,24 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> list[Cue]:
         if n >= 1.0:
             axis = v / n
     ear = _best_ear(pose, min_score)
-    both_shoulders = shoulders if shoulders and len(shoulders) == 2 else None
-    if ear is not None and both_shoulders:
+    if ear is not None and shoulders:
+        # One shoulder seen means a profile view, where both shoulders project to about one place.
+        one = "" if len(shoulders) == 2 else ", one shoulder"
         if axis is not None:
-            add("ear_torso", (ear,), both_shoulders, direction=axis, note="along torso axis")
+            add("ear_torso", (ear,), shoulders, direction=axis, note="along torso axis" + one)
         else:
             # No axis: the full 2D length includes an unknown part of the ear's sideways offset.
             half = 0.5 * P.EAR_LATERAL_OFFSET_M
-            add("ear_torso", (ear,), both_shoulders, length_m=math.hypot(P.EAR_TORSO_M, half),
-                extra=half / P.EAR_TORSO_M, note="2D length, view unknown")
+            add("ear_torso", (ear,), shoulders, length_m=math.hypot(P.EAR_TORSO_M, half),
+                extra=half / P.EAR_TORSO_M, note="2D length, view unknown" + one)
     if shoulders and hips:
-        same_side = len(shoulders) == 2 and len(hips) == 2 or _same_side(shoulders, hips)
-        if same_side:
+        if len(shoulders) == 2 and len(hips) == 2:
             add("shoulder_hip", hips, shoulders)
+        else:  # one side seen (profile): that side's shoulder and hip
+            for side in ("left", "right"):
+                if pts.has(f"{side}_shoulder", f"{side}_hip"):
+                    add("shoulder_hip", (KP[f"{side}_hip"],), (KP[f"{side}_shoulder"],), note=f"{side} side")
+                    break
     # Ear-hip repeats ear-torso + shoulder-hip (same keypoints): only when one of those is missing.
     if ear is not None and hips and not ({"ear_torso", "shoulder_hip"} <= {c.name for c in cues}):
         add("ear_hip", (ear,), hips)
@@ -156,11 +162,6 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> list[Cue]:
             if path > 0 and straight / path >= STRAIGHTNESS and legs_ok:
                 add("ear_ankle", head, ankles, extra=extra, note=f"straightness {straight / path:.2f}")
     return cues
-
-
-def _same_side(shoulders, hips) -> bool:
-    left = {KP["left_shoulder"], KP["left_hip"]}
-    return (shoulders[0] in left) == (hips[0] in left)
 
 
 def _best_ear(pose: Pose, min_score: float) -> int | None:

@@ -50,8 +50,12 @@ class Tiled:
         self.overlap = overlap
         self.mode = mode
         self.nms_iou = nms_iou
-        self.name = f"{backend.name}+tiles"
         self.last_tiles = 0
+
+    @property
+    def name(self) -> str:
+        """The backend's name, with "+tiles" when the last image was tiled."""
+        return f"{self.backend.name}+tiles" if self.last_tiles else self.backend.name
 
     def __call__(self, image_bgr: np.ndarray) -> list[Pose]:
         h, w = image_bgr.shape[:2]
