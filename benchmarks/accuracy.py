@@ -41,7 +41,7 @@ BUCKETS = ((0, 7), (7, 15), (15, 30), (30, math.inf))
 IOU_MIN = 0.3
 
 
-def make_backend(name: str, input_size: int | None, tiles: str):
+def make_backend(name: str, input_size: int | None, tiles: str, tile_px: int = 384):
     from egodist.pose.tiles import Tiled
 
     if name == "movenet":
@@ -58,7 +58,7 @@ def make_backend(name: str, input_size: int | None, tiles: str):
         return None, f"unknown backend {name!r}"
     if tiles == "off":
         return base, None
-    return Tiled(base, mode=tiles, tile_px=384), None  # same tiles for both backends
+    return Tiled(base, mode=tiles, tile_px=tile_px), None  # same tiles for both backends
 
 
 def match(frame, poses):
@@ -220,6 +220,7 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", default="movenet,yolo", help="comma list of movenet, yolo")
     ap.add_argument("--tiles", default="off,auto", help="comma list of off, auto, on (each a separate run)")
     ap.add_argument("--input-size", type=int, default=None, help="model input long side (default per backend)")
+    ap.add_argument("--tile-px", type=int, default=384, help="tile side in image pixels (default 384)")
     args = ap.parse_args(argv)
 
     if not args.data.is_dir():
@@ -242,11 +243,11 @@ def main(argv=None) -> int:
     rows_by_config, timings = {}, {}
     for bname in [b.strip() for b in args.backend.split(",") if b.strip()]:
         for tiles in [t.strip() for t in args.tiles.split(",") if t.strip()]:
-            backend, msg = make_backend(bname, args.input_size, tiles)
+            backend, msg = make_backend(bname, args.input_size, tiles, args.tile_px)
             if backend is None:
                 print(f"accuracy: {msg}")
                 break
-            label = bname if tiles == "off" else f"{bname}+tiles({tiles})"
+            label = bname if tiles == "off" else f"{bname}+tiles({tiles}, {args.tile_px} px)"
             backend(read_image(frames[0].image_path))  # warm-up, not timed
             rows, t = run_config(frames, backend, label)
             rows_by_config[label], timings[label] = rows, t

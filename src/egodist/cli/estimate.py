@@ -61,7 +61,9 @@ def add_pose_arguments(parser: argparse.ArgumentParser) -> None:
                    help="long side of the model input, a multiple of 32 (default 384 MoveNet, 640 YOLO)")
     g.add_argument("--tiles", choices=("auto", "on", "off"), default="auto",
                    help="run the model on overlapping 384 px tiles too, for small people (auto: when the image's "
-                        "long side is >= 1152 px; default)")
+                        "long side is >= 3 tiles; default)")
+    g.add_argument("--tile-px", type=int, default=384, metavar="PX",
+                   help="tile side in image pixels (default 384); smaller tiles zoom in on smaller people, at more cost")
     g.add_argument("--min-score", type=float, default=0.2, metavar="S",
                    help="keypoint confidence needed to use a point (default 0.2)")
 
@@ -80,7 +82,7 @@ def make_backend(args: argparse.Namespace):
         return base
     from egodist.pose.tiles import Tiled
 
-    return Tiled(base, mode=tiles, tile_px=384)
+    return Tiled(base, mode=tiles, tile_px=args.tile_px)
 
 
 def register(sub) -> argparse.ArgumentParser:
