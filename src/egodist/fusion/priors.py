@@ -71,7 +71,7 @@ class SegmentPrior:
         return math.sqrt(max(math.log1p(self.cv) ** 2 - SIZE_SD ** 2, 0.02 ** 2))
 
 
-def _winter(a: str, b: str, cv: float, note: str = "") -> tuple[float, float]:
+def _winter(a: str, b: str, cv: float) -> tuple[float, float]:
     length = (WINTER[a] - WINTER[b]) * STATURE_M
     return length, cv * length
 
