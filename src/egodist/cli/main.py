@@ -14,6 +14,7 @@ COMMAND_MODULES = [
     "egodist.cli.analyze",
     "egodist.cli.align",
     "egodist.cli.report",
+    "egodist.cli.models",
 ]
 
 EPILOG = """examples:
