@@ -1,0 +1,18 @@
+"""The social scene: floor positions, orientations, proxemic zones and F-formations (docs/scene.md).
+
+    from egodist.scene import build_scene
+    scene = build_scene(result, camera, camera_height_m=1.2)   # result: an ImageResult
+    result.extra["scene"] = scene.to_dict()
+
+Lower level, on arrays (positions N x 2 metres, orientations N radians, 0 along +x):
+``egodist.scene.groups.gcff``, ``detect_groups``, ``distance_groups``, ``join_spot``.
+"""
+
+from egodist.scene.build import Scene, SceneGroup, ScenePair, ScenePerson, build_scene, scene_from_people
+from egodist.scene.groups import GroupResult, detect_groups, distance_groups, gcff, join_spot
+from egodist.scene.proxemics import hall_zone
+
+__all__ = [
+    "Scene", "SceneGroup", "ScenePair", "ScenePerson", "build_scene", "scene_from_people",
+    "GroupResult", "gcff", "detect_groups", "distance_groups", "join_spot", "hall_zone",
+]

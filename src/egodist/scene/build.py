@@ -1,0 +1,203 @@
+"""One frame's people (distances from the core) -> the social scene: floor positions, orientations,
+proxemic zones and conversational groups.
+
+Frames: positions are reported in the camera's optical frame (x right, y down, z forward) and on
+the floor in ROS REP 103 (x forward, y left, z up; origin below the camera when its height is
+given, else at the camera). The robot stands at the floor origin looking along +x. The position
+is the torso point's (shoulder midpoint or OpenPose Neck), whose depth the paper's cue measures.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from egodist.camera import CameraModel, resolve_camera
+from egodist.frames import camera_to_floor
+from egodist.results import ImageResult, PersonDistance
+from egodist.scene import groups as G
+from egodist.scene.orientation import estimate_orientation
+from egodist.scene.proxemics import hall_zone, pairwise_distances
+
+SCHEMA = "egodist.scene/1"
+
+
+@dataclass
+class ScenePerson:
+    """One person on the floor. ``id`` is the track id when given, else the person's index."""
+
+    index: int
+    id: int
+    position_camera: tuple[float, float, float]
+    position: tuple[float, float, float]  # REP 103 floor frame (z = torso height or relative height)
+    distance_m: float  # on the floor, from the robot (floor origin)
+    bearing_deg: float  # REP 103: + = left
+    zone: str
+    body_yaw_deg: float | None = None
+    body_confidence: float | None = None
+    view: str | None = None
+    head_yaw_deg: float | None = None
+    head_confidence: float | None = None
+    group: int = -1
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "index": self.index, "id": self.id,
+            "position_camera_m": _r(self.position_camera, 3), "position_m": _r(self.position, 3),
+            "distance_m": _r(self.distance_m, 3), "bearing_deg": _r(self.bearing_deg, 2), "zone": self.zone,
+            "body_yaw_deg": _r(self.body_yaw_deg, 1), "body_confidence": _r(self.body_confidence, 3),
+            "view": self.view, "head_yaw_deg": _r(self.head_yaw_deg, 1),
+            "head_confidence": _r(self.head_confidence, 3), "group": self.group,
+        }
+
+
+@dataclass
+class ScenePair:
+    a: int
+    b: int
+    distance_m: float
+    zone: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"a": self.a, "b": self.b, "distance_m": _r(self.distance_m, 3), "zone": self.zone}
+
+
+@dataclass
+class SceneGroup:
+    """An F-formation: member ids, o-space centre and radius, and where the robot could join."""
+
+    index: int
+    members: list[int]
+    centre: tuple[float, float]
+    radius_m: float
+    join_spot: tuple[float, float] | None = None
+    join_gap_deg: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"index": self.index, "members": self.members, "centre_m": _r(self.centre, 3),
+                "radius_m": _r(self.radius_m, 3), "join_spot_m": _r(self.join_spot, 3),
+                "join_gap_deg": _r(self.join_gap_deg, 1)}
+
+
+@dataclass
+class Scene:
+    """The social scene of one frame. ``skipped`` lists people without a distance and why."""
+
+    people: list[ScenePerson] = field(default_factory=list)
+    pairs: list[ScenePair] = field(default_factory=list)
+    groups: list[SceneGroup] = field(default_factory=list)
+    skipped: list[dict[str, Any]] = field(default_factory=list)
+    camera_height_m: float | None = None
+    pitch_deg: float = 0.0
+    hfov_deg: float | None = None
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "schema": SCHEMA,
+            "frame": "REP 103 floor: x forward, y left, z up; origin "
+                     + ("on the floor below the camera" if self.camera_height_m is not None else "at the camera"),
+            "camera_height_m": self.camera_height_m, "pitch_deg": self.pitch_deg,
+            "hfov_deg": _r(self.hfov_deg, 2),
+            "people": [p.to_dict() for p in self.people],
+            "pairs": [p.to_dict() for p in self.pairs],
+            "groups": [g.to_dict() for g in self.groups],
+            "skipped": self.skipped,
+            "params": self.params,
+        }
+
+    def person(self, pid: int) -> ScenePerson:
+        return next(p for p in self.people if p.id == pid)
+
+
+def scene_from_people(
+    people: list[PersonDistance],
+    camera: CameraModel,
+    *,
+    camera_height_m: float | None = None,
+    pitch_deg: float = 0.0,
+    ids: list[int] | None = None,
+    min_score: float = 0.2,
+    stride: float = G.DEFAULT_STRIDE,
+    mdl: float = G.DEFAULT_MDL,
+    orientation_weight: float = G.DEFAULT_ORIENTATION_WEIGHT,
+) -> Scene:
+    """The per-frame entry point (streaming calls this with track ids): people of one frame,
+    measured with ``camera`` (already at the frame's resolution, with intrinsics)."""
+    if not camera.has_intrinsics:
+        raise ValueError(f"camera '{camera.name}' has no intrinsics: positions need fx, fy, cx, cy (give --fx or --hfov)")
+    if ids is not None and len(ids) != len(people):
+        raise ValueError(f"{len(ids)} ids for {len(people)} people")
+    scene = Scene(camera_height_m=camera_height_m, pitch_deg=float(pitch_deg),
+                  params={"stride_m": stride, "mdl_m2": mdl, "orientation_weight": orientation_weight,
+                          "groups": "GCFF (Setti et al. 2015), greedy label-cost assignment"})
+    if camera.image_size:
+        scene.hfov_deg = math.degrees(2 * math.atan2(camera.image_size[0] / 2, camera.fx))
+    for k, p in enumerate(people):
+        pid = ids[k] if ids is not None else p.index
+        if p.depth_m is None or p.torso_xy is None:
+            scene.skipped.append({"index": p.index, "id": pid, "reason": p.reason or "no distance"})
+            continue
+        u, v = p.torso_xy
+        pc = np.array(camera.back_project(p.depth_m, u, v))
+        fl = camera_to_floor(pc, camera_height_m, pitch_deg)
+        dist = float(math.hypot(fl[0], fl[1]))
+        bearing = math.atan2(fl[1], fl[0])
+        sp = ScenePerson(p.index, int(pid), tuple(pc.tolist()), tuple(fl.tolist()), dist,
+                         math.degrees(bearing), hall_zone(dist))
+        if p.pose is not None:
+            body, head = estimate_orientation(p.pose, p.depth_m, camera.fx, camera.cx, bearing, min_score)
+            if body is not None:
+                sp.body_yaw_deg, sp.body_confidence, sp.view = math.degrees(body.yaw), body.confidence, body.view
+            if head is not None:
+                sp.head_yaw_deg, sp.head_confidence = math.degrees(head.yaw), head.confidence
+        scene.people.append(sp)
+
+    xy = np.array([p.position[:2] for p in scene.people]).reshape(-1, 2)
+    d = pairwise_distances(xy)
+    for i in range(len(scene.people)):
+        for j in range(i + 1, len(scene.people)):
+            scene.pairs.append(ScenePair(scene.people[i].id, scene.people[j].id, float(d[i, j]), hall_zone(d[i, j])))
+
+    # Groups among people with an orientation (body, else head).
+    oriented = [i for i, p in enumerate(scene.people) if p.body_yaw_deg is not None or p.head_yaw_deg is not None]
+    if len(oriented) >= 2:
+        theta = np.radians([scene.people[i].body_yaw_deg if scene.people[i].body_yaw_deg is not None
+                            else scene.people[i].head_yaw_deg for i in oriented])
+        res = G.gcff(xy[oriented], theta, stride=stride, mdl=mdl, orientation_weight=orientation_weight)
+        for g, (idx, c, r) in enumerate(zip(res.members, res.centres, res.radii)):
+            members = [scene.people[oriented[i]] for i in idx]
+            for m in members:
+                m.group = g
+            spot, gap = G.join_spot(xy[[oriented[i] for i in idx]], c, r)
+            scene.groups.append(SceneGroup(g, [m.id for m in members], (float(c[0]), float(c[1])), float(r),
+                                           (float(spot[0]), float(spot[1])), math.degrees(gap)))
+    return scene
+
+
+def build_scene(
+    result: ImageResult,
+    camera,
+    camera_height_m: float | None = None,
+    pitch_deg: float = 0.0,
+    **kwargs,
+) -> Scene:
+    """The scene of one estimated image. ``camera`` is what the Estimator used (name, profile,
+    CameraModel or HfovCamera); it is scaled to the image's size. Keyword arguments go to
+    ``scene_from_people`` (ids, min_score, stride, mdl, orientation_weight)."""
+    cam = resolve_camera(camera)
+    if result.width and result.height:
+        cam = cam.for_image(result.width, result.height)
+    return scene_from_people(result.people, cam, camera_height_m=camera_height_m, pitch_deg=pitch_deg, **kwargs)
+
+
+def _r(v, nd: int = 3):
+    if v is None:
+        return None
+    if isinstance(v, (tuple, list)):
+        return [_r(x, nd) for x in v]
+    v = float(v)
+    return round(v, nd) if math.isfinite(v) else None

@@ -1,0 +1,279 @@
+"""Conversational groups (F-formations, Kendon 1990) from floor positions and body orientations.
+
+``gcff`` is a faithful, simplified GCFF (Setti, Russell, Bassetti & Cristani, "F-formation
+detection: individuating free-standing conversational groups in images", PLoS One 2015):
+
+1. every person i proposes an o-space centre mu_i = p_i + D * (cos theta_i, sin theta_i);
+2. the candidate centres are the current group centres plus every person's own proposal (so a
+   person can always leave a group and stand alone);
+3. people are assigned to candidates minimising
+       E = sum_i ||mu_i - c_(l_i)||^2 + V(i, l_i)  +  MDL * (number of candidates used),
+   where V is the visibility term: a large cost when another person stands between i and the
+   centre (inside the segment i -> c, closer than a body radius), whatever group that person is in;
+4. each used candidate is moved to the mean proposal of its members; repeat 2-4 until the
+   labelling no longer changes (at most ``max_iter`` rounds).
+
+The paper solves step 3 with alpha-expansion (graph cuts with label costs). Here step 3 is a
+greedy coordinate descent on the same energy (ICM with label costs): single-person moves plus
+"dissolve a whole group into the others" moves, repeated until no move lowers E. With a few
+dozen people this reaches the same minima in practice and needs no graph-cut library.
+
+Scale: all lengths are in ``scale`` units. ``scale=None`` means metres (positions given in
+metres). ``normalise_scale`` gives the per-frame scale used by ``detect_groups``: the median
+nearest-neighbour distance clipped to a plausible band, so that one parameter set fits scenes
+whose annotation units or crowd density differ.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial.distance import cdist
+
+# One parameter set for every sequence, in units of the frame's scale (see normalise_scale);
+# chosen on CoffeeBreak (see docs/scene.md for the sweep). With scale = 1 m these read as metres.
+DEFAULT_STRIDE = 0.60
+DEFAULT_MDL = 0.50  # squared scale units: a lone person pays this; joining costs ||mu_i - c||^2
+# Weight of the angular part of the cost (1 = GCFF's squared distance to the proposal). Real
+# orientations are coarse (CoffeeBreak's take 4 values; ours come from keypoints), so 0.3.
+DEFAULT_ORIENTATION_WEIGHT = 0.30
+DEFAULT_BODY_RADIUS = 0.15
+DEFAULT_VISIBILITY_COST = 1e3
+# Median nearest-neighbour distance of people standing in groups is about 0.6-1.0 m; the clip
+# keeps two lone strangers 6 m apart from being "normalised" into conversational distance.
+SCALE_REFERENCE_M = 0.85
+SCALE_CLIP = (0.6, 1.2)
+
+
+@dataclass
+class GroupResult:
+    """Output of the group detector on one frame.
+
+    labels: (N,) group index per person, -1 = alone (singletons are not reported as groups).
+    centres: (G, 2) o-space centres; radii: (G,) mean member distance to the centre.
+    members: list of G index arrays into the input order."""
+
+    labels: np.ndarray
+    centres: np.ndarray
+    radii: np.ndarray
+    members: list[np.ndarray]
+
+
+def proposals(xy: np.ndarray, theta: np.ndarray, stride: float) -> np.ndarray:
+    """Each person's o-space centre proposal: ``stride`` in front of them."""
+    return xy + stride * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+
+
+def unary_cost(xy: np.ndarray, theta: np.ndarray, centres: np.ndarray, stride: float,
+               orientation_weight: float = 1.0) -> np.ndarray:
+    """(N, K) cost of person i belonging to the o-space centred at c_k.
+
+    With r = |c - p_i| and delta the angle between i's orientation and the direction to c,
+    ||mu_i - c||^2 = (r - D)^2 + 2 D r (1 - cos delta): GCFF's squared distance to the proposal.
+    ``orientation_weight`` w scales the angular term; w = 1 is GCFF exactly, w < 1 tolerates
+    orientation error (quantised or estimated orientations) without loosening the distance."""
+    d = centres[None, :, :] - xy[:, None, :]
+    r = np.hypot(d[..., 0], d[..., 1])
+    cos_delta = np.where(r > 1e-12, (d[..., 0] * np.cos(theta)[:, None] + d[..., 1] * np.sin(theta)[:, None])
+                         / np.maximum(r, 1e-12), 1.0)
+    return (r - stride) ** 2 + orientation_weight * 2 * stride * r * (1 - cos_delta)
+
+
+def visibility_cost(xy: np.ndarray, centres: np.ndarray, body_radius: float, cost: float) -> np.ndarray:
+    """(N, K) cost: ``cost`` where someone else stands between person i and centre k."""
+    n, k = len(xy), len(centres)
+    out = np.zeros((n, k))
+    if n < 2 or k == 0:
+        return out
+    seg = centres[None, :, :] - xy[:, None, :]  # (N, K, 2) i -> c
+    seg_len2 = np.maximum((seg**2).sum(-1), 1e-12)  # (N, K)
+    rel = xy[None, :, :] - xy[:, None, :]  # (N, N, 2) i -> j
+    # t of j's projection on segment i->c, for every (i, k, j)
+    t = np.einsum("ikd,ijd->ikj", seg, rel) / seg_len2[:, :, None]
+    proj = xy[:, None, None, :] + t[..., None] * seg[:, :, None, :]
+    d2 = ((xy[None, None, :, :] - proj) ** 2).sum(-1)  # (N, K, N)
+    blocked = (t > 0) & (t < 1) & (d2 < body_radius**2)
+    idx = np.arange(n)
+    blocked[idx, :, idx] = False
+    out[blocked.any(-1)] = cost
+    return out
+
+
+def _assign(unary: np.ndarray, mdl: float, labels: np.ndarray, max_sweeps: int = 50) -> np.ndarray:
+    """Greedy minimisation of sum_i unary[i, l_i] + mdl * |used labels| from ``labels``."""
+    n, k = unary.shape
+    labels = labels.copy()
+    counts = np.bincount(labels, minlength=k)
+    for _ in range(max_sweeps):
+        changed = False
+        for i in range(n):
+            cur = labels[i]
+            # Cost of label j for i, given everyone else: opening an empty label costs mdl;
+            # leaving cur empty saves mdl (counted as a bonus on every other label).
+            c = unary[i] + np.where(counts == 0, mdl, 0.0)
+            c[cur] = unary[i, cur]
+            if counts[cur] == 1:
+                c = c - mdl
+                c[cur] = unary[i, cur]
+            best = int(np.argmin(c))
+            if c[best] < c[cur] - 1e-12:
+                counts[cur] -= 1
+                counts[best] += 1
+                labels[i] = best
+                changed = True
+        # Dissolve moves: empty a whole label into the other used labels when that pays.
+        for lab in np.flatnonzero(counts):
+            members = np.flatnonzero(labels == lab)
+            others = np.flatnonzero(counts > 0)
+            others = others[others != lab]
+            if len(others) == 0:
+                continue
+            sub = unary[np.ix_(members, others)]
+            best = others[np.argmin(sub, axis=1)]
+            delta = sub.min(axis=1).sum() - unary[members, lab].sum() - mdl
+            if delta < -1e-12:
+                labels[members] = best
+                counts = np.bincount(labels, minlength=k)
+                changed = True
+        if not changed:
+            break
+    return labels
+
+
+def gcff(
+    xy: np.ndarray,
+    theta: np.ndarray,
+    *,
+    stride: float = DEFAULT_STRIDE,
+    mdl: float = DEFAULT_MDL,
+    body_radius: float = DEFAULT_BODY_RADIUS,
+    visibility: float = DEFAULT_VISIBILITY_COST,
+    orientation_weight: float = DEFAULT_ORIENTATION_WEIGHT,
+    max_iter: int = 10,
+) -> GroupResult:
+    """GCFF on one frame: positions (N, 2) and orientations (N,) radians, 0 along +x.
+
+    Lengths in the same unit as ``xy`` (``mdl`` in that unit squared). See the module doc."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    theta = np.asarray(theta, dtype=float).reshape(-1)
+    n = len(xy)
+    if len(theta) != n:
+        raise ValueError(f"{n} positions but {len(theta)} orientations")
+    if n == 0:
+        return GroupResult(np.zeros(0, int), np.zeros((0, 2)), np.zeros(0), [])
+    mu = proposals(xy, theta, stride)
+    labels = np.arange(n)
+    centres = mu.copy()
+    for _ in range(max_iter):
+        # Candidates: current centres of used labels, then every individual proposal.
+        used = np.unique(labels)
+        group_c = np.array([mu[labels == u].mean(axis=0) for u in used])
+        cand = np.vstack([group_c, mu])
+        init = np.searchsorted(used, labels)
+        unary = unary_cost(xy, theta, cand, stride, orientation_weight)
+        if visibility:
+            unary += visibility_cost(xy, cand, body_radius, visibility)
+        new = _assign(unary, mdl, init)
+        # Relabel compactly so labels index the next round's group list.
+        _, new = np.unique(new, return_inverse=True)
+        if np.array_equal(_canon(new), _canon(labels)):
+            labels = new
+            break
+        labels = new
+    used = np.unique(labels)
+    centres = np.array([mu[labels == u].mean(axis=0) for u in used])
+    return _result(xy, labels, centres)
+
+
+def _canon(labels: np.ndarray) -> tuple:
+    """Partition identity independent of label numbering."""
+    _, first = np.unique(labels, return_index=True)
+    order = {lab: r for r, lab in enumerate(labels[np.sort(first)])}
+    return tuple(order[x] for x in labels)
+
+
+def _result(xy: np.ndarray, labels: np.ndarray, centres: np.ndarray | None) -> GroupResult:
+    """Keep groups of two or more; number them 0..G-1; singletons get -1."""
+    out = -np.ones(len(xy), dtype=int)
+    cs, rs, ms = [], [], []
+    for u in np.unique(labels):
+        idx = np.flatnonzero(labels == u)
+        if len(idx) < 2:
+            continue
+        c = centres[u] if centres is not None else xy[idx].mean(axis=0)
+        out[idx] = len(ms)
+        cs.append(c)
+        rs.append(float(np.linalg.norm(xy[idx] - c, axis=1).mean()))
+        ms.append(idx)
+    return GroupResult(out, np.array(cs).reshape(-1, 2), np.array(rs), ms)
+
+
+def distance_groups(xy: np.ndarray, threshold: float) -> GroupResult:
+    """Baseline: people closer than ``threshold`` are linked; groups are connected components."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if len(xy) == 0:
+        return GroupResult(np.zeros(0, int), np.zeros((0, 2)), np.zeros(0), [])
+    adj = cdist(xy, xy) < threshold
+    _, labels = connected_components(adj, directed=False)
+    return _result(xy, labels, None)
+
+
+def normalise_scale(xy: np.ndarray, reference: float = SCALE_REFERENCE_M, clip=SCALE_CLIP) -> float:
+    """Scene scale in metres: median nearest-neighbour distance relative to ``reference``.
+
+    Returns a factor s (metres per scale unit, relative to the reference) clipped to ``clip``
+    times the reference; 1 m-based parameters are multiplied by it. With fewer than 3 people
+    the median is meaningless and the reference itself is returned."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if len(xy) < 3:
+        return 1.0
+    d = cdist(xy, xy)
+    np.fill_diagonal(d, np.inf)
+    med = float(np.median(d.min(axis=1)))
+    return float(np.clip(med / reference, *clip))
+
+
+def detect_groups(
+    xy: np.ndarray,
+    theta: np.ndarray,
+    *,
+    stride: float = DEFAULT_STRIDE,
+    mdl: float = DEFAULT_MDL,
+    body_radius: float = DEFAULT_BODY_RADIUS,
+    orientation_weight: float = DEFAULT_ORIENTATION_WEIGHT,
+    normalise: bool = False,
+) -> GroupResult:
+    """GCFF with parameters in metres; scaled by the frame's ``normalise_scale`` when asked.
+
+    Positions in metres (REP 103 floor x, y or any metric ground frame)."""
+    s = normalise_scale(xy) if normalise else 1.0
+    return gcff(xy, theta, stride=stride * s, mdl=mdl * s * s, body_radius=body_radius * s,
+                orientation_weight=orientation_weight)
+
+
+def join_spot(
+    xy: np.ndarray,
+    centre: np.ndarray,
+    radius: float,
+    robot_xy=(0.0, 0.0),
+    side_weight: float = 0.25,
+) -> tuple[np.ndarray, float]:
+    """Where a newcomer could stand: on the o-space circle, in the widest angular gap between
+    members; among gaps within 25% of the widest... weighted towards the robot's side.
+
+    Returns (point (2,), gap width in radians). Score = gap width * (1 + side_weight * cos of the
+    angle between the gap's middle and the direction centre -> robot), so a slightly narrower gap
+    facing the robot beats a wider one behind the group."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    centre = np.asarray(centre, dtype=float)
+    ang = np.sort(np.arctan2(xy[:, 1] - centre[1], xy[:, 0] - centre[0]))
+    gaps = np.diff(np.concatenate([ang, ang[:1] + 2 * math.pi]))
+    mids = ang + gaps / 2
+    to_robot = math.atan2(robot_xy[1] - centre[1], robot_xy[0] - centre[0])
+    score = gaps * (1 + side_weight * np.cos(mids - to_robot))
+    b = int(np.argmax(score))
+    m = mids[b]
+    return centre + radius * np.array([math.cos(m), math.sin(m)]), float(gaps[b])
