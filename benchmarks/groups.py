@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
+import math
 import os
 import platform
 import sys
@@ -109,7 +110,9 @@ def main(argv=None) -> int:
         return 2
 
     params = {"gcff": {"stride_m": G.DEFAULT_STRIDE, "mdl_m2": G.DEFAULT_MDL,
-                       "orientation_weight": G.DEFAULT_ORIENTATION_WEIGHT, "body_radius_m": G.DEFAULT_BODY_RADIUS},
+                       "orientation_sd_rad": G.DEFAULT_ORIENTATION_SD, "proposal_sd_m": G.DEFAULT_PROPOSAL_SD,
+                       "orientation_weight": float(G.orientation_weight(G.DEFAULT_STRIDE, G.DEFAULT_ORIENTATION_SD)),
+                       "body_radius_m": G.DEFAULT_BODY_RADIUS},
               "baseline_threshold_m": BASELINE_THRESHOLD_M}
     rows, table = [], {}
     for name, frames in seqs.items():
@@ -152,7 +155,9 @@ def main(argv=None) -> int:
     head = "| sequence | frames | GT groups | method | P (T=2/3) | R (T=2/3) | F1 (T=2/3) | P (T=1) | R (T=1) | F1 (T=1) |"
     md = [f"# F-formation detection ({date}, {platform.machine()}, data {root})", "",
           f"One parameter setting for every sequence: GCFF stride {G.DEFAULT_STRIDE} m, MDL {G.DEFAULT_MDL} m², "
-          f"orientation weight {G.DEFAULT_ORIENTATION_WEIGHT}, body radius {G.DEFAULT_BODY_RADIUS} m; "
+          f"orientation SD {math.degrees(G.DEFAULT_ORIENTATION_SD):.0f}° (4-direction quantisation; angular weight "
+          f"{float(G.orientation_weight(G.DEFAULT_STRIDE, G.DEFAULT_ORIENTATION_SD)):.2f}), proposal SD "
+          f"{G.DEFAULT_PROPOSAL_SD} m, body radius {G.DEFAULT_BODY_RADIUS} m; "
           f"baseline threshold {BASELINE_THRESHOLD_M} m. Singletons removed (GCFF convention); counts pooled over frames.",
           "", head, "|" + "---|" * 10, *rows, "",
           f"## F1 (T=2/3) vs relative range noise (camera assumed {CAMERA_STANDOFF_M} m outside the scene; "

@@ -76,6 +76,12 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE", help="JSON Lines output, one object per image (default: stdout)")
     p.add_argument("--csv", metavar="FILE", help="CSV output, one row per person")
     p.add_argument("--annotate", metavar="DIR", help="write annotated images (Figure 1 style) here")
+    p.add_argument("--scene", action="store_true",
+                   help="add the social scene (floor positions, orientations, zones, groups) to each record; "
+                        "with --annotate also a bird's-eye PNG (see 'egodist scene')")
+    from egodist.cli.scene import add_scene_arguments
+
+    add_scene_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
     p.set_defaults(func=run)
     return p
@@ -119,6 +125,13 @@ def run(args: argparse.Namespace) -> int:
         bar = tqdm(jobs, unit="img", disable=len(jobs) <= 3 or None, file=sys.stderr, desc="estimate")
         for job in bar:
             result, image = _one(estimator, job, args, size)
+            if getattr(args, "scene", False) and not result.error:
+                from egodist.cli.scene import attach_scene
+
+                try:
+                    attach_scene(result, camera, args.camera_height, args.pitch, args.min_score, plot_dir=args.annotate)
+                except (CameraError, ValueError) as exc:
+                    result.error = f"{result.path}: {exc}"
             if result.error:
                 failures += 1
                 print(f"egodist estimate: {result.error}", file=sys.stderr)

@@ -38,10 +38,12 @@ class ScenePerson:
     zone: str
     body_yaw_deg: float | None = None
     body_confidence: float | None = None
+    body_sd_deg: float | None = None
     view: str | None = None
     head_yaw_deg: float | None = None
     head_confidence: float | None = None
     group: int = -1
+    _head_sd_deg: float | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -49,6 +51,7 @@ class ScenePerson:
             "position_camera_m": _r(self.position_camera, 3), "position_m": _r(self.position, 3),
             "distance_m": _r(self.distance_m, 3), "bearing_deg": _r(self.bearing_deg, 2), "zone": self.zone,
             "body_yaw_deg": _r(self.body_yaw_deg, 1), "body_confidence": _r(self.body_confidence, 3),
+            "body_sd_deg": _r(self.body_sd_deg, 1),
             "view": self.view, "head_yaw_deg": _r(self.head_yaw_deg, 1),
             "head_confidence": _r(self.head_confidence, 3), "group": self.group,
         }
@@ -123,7 +126,7 @@ def scene_from_people(
     min_score: float = 0.2,
     stride: float = G.DEFAULT_STRIDE,
     mdl: float = G.DEFAULT_MDL,
-    orientation_weight: float = G.DEFAULT_ORIENTATION_WEIGHT,
+    min_orientation_sd_deg: float = 10.0,
 ) -> Scene:
     """The per-frame entry point (streaming calls this with track ids): people of one frame,
     measured with ``camera`` (already at the frame's resolution, with intrinsics)."""
@@ -132,8 +135,9 @@ def scene_from_people(
     if ids is not None and len(ids) != len(people):
         raise ValueError(f"{len(ids)} ids for {len(people)} people")
     scene = Scene(camera_height_m=camera_height_m, pitch_deg=float(pitch_deg),
-                  params={"stride_m": stride, "mdl_m2": mdl, "orientation_weight": orientation_weight,
-                          "groups": "GCFF (Setti et al. 2015), greedy label-cost assignment"})
+                  params={"stride_m": stride, "mdl_m2": mdl, "proposal_sd_m": G.DEFAULT_PROPOSAL_SD,
+                          "groups": "GCFF (Setti et al. 2015), greedy label-cost assignment, "
+                                    "angular cost weighted by each person's orientation SD"})
     if camera.image_size:
         scene.hfov_deg = math.degrees(2 * math.atan2(camera.image_size[0] / 2, camera.fx))
     for k, p in enumerate(people):
@@ -144,16 +148,20 @@ def scene_from_people(
         u, v = p.torso_xy
         pc = np.array(camera.back_project(p.depth_m, u, v))
         fl = camera_to_floor(pc, camera_height_m, pitch_deg)
-        dist = float(math.hypot(fl[0], fl[1]))
+        dist = float(math.hypot(fl[0], fl[1]))  # from the floor origin = below the camera
+        dist_cam = dist  # horizontal distance from the camera (same x, y in either origin)
         bearing = math.atan2(fl[1], fl[0])
         sp = ScenePerson(p.index, int(pid), tuple(pc.tolist()), tuple(fl.tolist()), dist,
                          math.degrees(bearing), hall_zone(dist))
         if p.pose is not None:
-            body, head = estimate_orientation(p.pose, p.depth_m, camera.fx, camera.cx, bearing, min_score)
+            body, head = estimate_orientation(p.pose, camera, dist_cam, bearing, pitch_deg=pitch_deg,
+                                              min_score=min_score)
             if body is not None:
                 sp.body_yaw_deg, sp.body_confidence, sp.view = math.degrees(body.yaw), body.confidence, body.view
+                sp.body_sd_deg = math.degrees(body.sd)
             if head is not None:
                 sp.head_yaw_deg, sp.head_confidence = math.degrees(head.yaw), head.confidence
+                sp._head_sd_deg = math.degrees(head.sd)
         scene.people.append(sp)
 
     xy = np.array([p.position[:2] for p in scene.people]).reshape(-1, 2)
@@ -162,12 +170,17 @@ def scene_from_people(
         for j in range(i + 1, len(scene.people)):
             scene.pairs.append(ScenePair(scene.people[i].id, scene.people[j].id, float(d[i, j]), hall_zone(d[i, j])))
 
-    # Groups among people with an orientation (body, else head).
+    # Groups among people with an orientation (body, else head), each weighted by its own SD
+    # (floored: the skeleton model itself is no better than about 10 degrees).
     oriented = [i for i, p in enumerate(scene.people) if p.body_yaw_deg is not None or p.head_yaw_deg is not None]
     if len(oriented) >= 2:
-        theta = np.radians([scene.people[i].body_yaw_deg if scene.people[i].body_yaw_deg is not None
-                            else scene.people[i].head_yaw_deg for i in oriented])
-        res = G.gcff(xy[oriented], theta, stride=stride, mdl=mdl, orientation_weight=orientation_weight)
+        yaw, sd = [], []
+        for i in oriented:
+            p = scene.people[i]
+            use_body = p.body_yaw_deg is not None
+            yaw.append(p.body_yaw_deg if use_body else p.head_yaw_deg)
+            sd.append(max(p.body_sd_deg if use_body else p._head_sd_deg, min_orientation_sd_deg))
+        res = G.gcff(xy[oriented], np.radians(yaw), stride=stride, mdl=mdl, orientation_sd=np.radians(sd))
         for g, (idx, c, r) in enumerate(zip(res.members, res.centres, res.radii)):
             members = [scene.people[oriented[i]] for i in idx]
             for m in members:
@@ -187,7 +200,7 @@ def build_scene(
 ) -> Scene:
     """The scene of one estimated image. ``camera`` is what the Estimator used (name, profile,
     CameraModel or HfovCamera); it is scaled to the image's size. Keyword arguments go to
-    ``scene_from_people`` (ids, min_score, stride, mdl, orientation_weight)."""
+    ``scene_from_people`` (ids, min_score, stride, mdl, min_orientation_sd_deg)."""
     cam = resolve_camera(camera)
     if result.width and result.height:
         cam = cam.for_image(result.width, result.height)

@@ -7,21 +7,29 @@ detection: individuating free-standing conversational groups in images", PLoS On
 2. the candidate centres are the current group centres plus every person's own proposal (so a
    person can always leave a group and stand alone);
 3. people are assigned to candidates minimising
-       E = sum_i ||mu_i - c_(l_i)||^2 + V(i, l_i)  +  MDL * (number of candidates used),
-   where V is the visibility term: a large cost when another person stands between i and the
-   centre (inside the segment i -> c, closer than a body radius), whatever group that person is in;
+       E = sum_i U(i, c_(l_i)) + V(i, l_i)  +  MDL * (number of candidates used),
+   U the (orientation-uncertainty weighted) squared distance from mu_i to the centre, below,
+   V the visibility term: a large cost when another person stands between i and the centre
+   (inside the segment i -> c, closer than a body radius), whatever group that person is in;
 4. each used candidate is moved to the mean proposal of its members; repeat 2-4 until the
    labelling no longer changes (at most ``max_iter`` rounds).
+
+U: with r = |c - p_i| and delta the angle between i's orientation and the direction to c,
+GCFF's ||mu_i - c||^2 = (r - D)^2 + 2 D r (1 - cos delta). The second (angular) part is what an
+orientation error moves, so it is weighted by w_i = s_p^2 / (s_p^2 + D^2 s_theta_i^2): the
+proposal's positional variance s_p^2 against the tangential variance an orientation SD
+s_theta adds at stride D. w = 1 (exact orientations) is GCFF's cost; annotations quantised to 4
+directions (CoffeeBreak: uniform +-45 deg error, SD 26 deg) give w = 0.31; orientations from
+keypoints carry their own SD (egodist.scene.orientation).
 
 The paper solves step 3 with alpha-expansion (graph cuts with label costs). Here step 3 is a
 greedy coordinate descent on the same energy (ICM with label costs): single-person moves plus
 "dissolve a whole group into the others" moves, repeated until no move lowers E. With a few
-dozen people this reaches the same minima in practice and needs no graph-cut library.
+dozen people this reaches the same kind of minima and needs no graph-cut library.
 
-Scale: all lengths are in ``scale`` units. ``scale=None`` means metres (positions given in
-metres). ``normalise_scale`` gives the per-frame scale used by ``detect_groups``: the median
-nearest-neighbour distance clipped to a plausible band, so that one parameter set fits scenes
-whose annotation units or crowd density differ.
+Units: lengths in the unit of the positions (metres for every default here). ``detect_groups``
+can instead scale the parameters per frame by the median nearest-neighbour distance
+(``normalise_scale``); on CoffeeBreak it did not help (docs/scene.md), so it is off by default.
 """
 
 from __future__ import annotations
@@ -33,17 +41,15 @@ import numpy as np
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial.distance import cdist
 
-# One parameter set for every sequence, in units of the frame's scale (see normalise_scale);
-# chosen on CoffeeBreak (see docs/scene.md for the sweep). With scale = 1 m these read as metres.
+# One parameter set for every sequence, metres; chosen on CoffeeBreak (sweep in docs/scene.md).
 DEFAULT_STRIDE = 0.60
-DEFAULT_MDL = 0.50  # squared scale units: a lone person pays this; joining costs ||mu_i - c||^2
-# Weight of the angular part of the cost (1 = GCFF's squared distance to the proposal). Real
-# orientations are coarse (CoffeeBreak's take 4 values; ours come from keypoints), so 0.3.
-DEFAULT_ORIENTATION_WEIGHT = 0.30
+DEFAULT_MDL = 0.50  # m^2: a lone person pays this; joining a group costs U (about m^2)
+DEFAULT_PROPOSAL_SD = 0.18  # m: spread of o-space proposals about the true centre
+# Orientation SD when nothing better is known: 4-direction quantisation (90 deg / sqrt(12)).
+DEFAULT_ORIENTATION_SD = math.radians(90.0) / math.sqrt(12.0)
 DEFAULT_BODY_RADIUS = 0.15
 DEFAULT_VISIBILITY_COST = 1e3
-# Median nearest-neighbour distance of people standing in groups is about 0.6-1.0 m; the clip
-# keeps two lone strangers 6 m apart from being "normalised" into conversational distance.
+# Median nearest-neighbour distance in CoffeeBreak / Synth frames: 0.76-0.89 m.
 SCALE_REFERENCE_M = 0.85
 SCALE_CLIP = (0.6, 1.2)
 
@@ -67,19 +73,22 @@ def proposals(xy: np.ndarray, theta: np.ndarray, stride: float) -> np.ndarray:
     return xy + stride * np.stack([np.cos(theta), np.sin(theta)], axis=1)
 
 
-def unary_cost(xy: np.ndarray, theta: np.ndarray, centres: np.ndarray, stride: float,
-               orientation_weight: float = 1.0) -> np.ndarray:
-    """(N, K) cost of person i belonging to the o-space centred at c_k.
+def orientation_weight(stride: float, orientation_sd, proposal_sd: float = DEFAULT_PROPOSAL_SD) -> np.ndarray:
+    """w = s_p^2 / (s_p^2 + D^2 s_theta^2), per person when ``orientation_sd`` is an array."""
+    sd = np.asarray(orientation_sd, dtype=float)
+    return proposal_sd**2 / (proposal_sd**2 + (stride * sd) ** 2)
 
-    With r = |c - p_i| and delta the angle between i's orientation and the direction to c,
-    ||mu_i - c||^2 = (r - D)^2 + 2 D r (1 - cos delta): GCFF's squared distance to the proposal.
-    ``orientation_weight`` w scales the angular term; w = 1 is GCFF exactly, w < 1 tolerates
-    orientation error (quantised or estimated orientations) without loosening the distance."""
+
+def unary_cost(xy: np.ndarray, theta: np.ndarray, centres: np.ndarray, stride: float,
+               weight=1.0) -> np.ndarray:
+    """(N, K) cost of person i belonging to the o-space centred at c_k: (r - D)^2 +
+    w_i 2 D r (1 - cos delta) (module doc). ``weight`` w: scalar or (N,); 1 = GCFF exactly."""
     d = centres[None, :, :] - xy[:, None, :]
     r = np.hypot(d[..., 0], d[..., 1])
     cos_delta = np.where(r > 1e-12, (d[..., 0] * np.cos(theta)[:, None] + d[..., 1] * np.sin(theta)[:, None])
                          / np.maximum(r, 1e-12), 1.0)
-    return (r - stride) ** 2 + orientation_weight * 2 * stride * r * (1 - cos_delta)
+    w = np.broadcast_to(np.asarray(weight, dtype=float), (len(xy),))[:, None]
+    return (r - stride) ** 2 + w * 2 * stride * r * (1 - cos_delta)
 
 
 def visibility_cost(xy: np.ndarray, centres: np.ndarray, body_radius: float, cost: float) -> np.ndarray:
@@ -151,12 +160,14 @@ def gcff(
     mdl: float = DEFAULT_MDL,
     body_radius: float = DEFAULT_BODY_RADIUS,
     visibility: float = DEFAULT_VISIBILITY_COST,
-    orientation_weight: float = DEFAULT_ORIENTATION_WEIGHT,
+    orientation_sd=DEFAULT_ORIENTATION_SD,
+    proposal_sd: float = DEFAULT_PROPOSAL_SD,
     max_iter: int = 10,
 ) -> GroupResult:
     """GCFF on one frame: positions (N, 2) and orientations (N,) radians, 0 along +x.
 
-    Lengths in the same unit as ``xy`` (``mdl`` in that unit squared). See the module doc."""
+    Lengths in the same unit as ``xy`` (``mdl`` in that unit squared). ``orientation_sd``:
+    radians, scalar or (N,) (0 = exact: GCFF's own cost). See the module doc."""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
     theta = np.asarray(theta, dtype=float).reshape(-1)
     n = len(xy)
@@ -165,6 +176,7 @@ def gcff(
     if n == 0:
         return GroupResult(np.zeros(0, int), np.zeros((0, 2)), np.zeros(0), [])
     mu = proposals(xy, theta, stride)
+    w = orientation_weight(stride, orientation_sd, proposal_sd)
     labels = np.arange(n)
     centres = mu.copy()
     for _ in range(max_iter):
@@ -173,7 +185,7 @@ def gcff(
         group_c = np.array([mu[labels == u].mean(axis=0) for u in used])
         cand = np.vstack([group_c, mu])
         init = np.searchsorted(used, labels)
-        unary = unary_cost(xy, theta, cand, stride, orientation_weight)
+        unary = unary_cost(xy, theta, cand, stride, w)
         if visibility:
             unary += visibility_cost(xy, cand, body_radius, visibility)
         new = _assign(unary, mdl, init)
@@ -222,11 +234,9 @@ def distance_groups(xy: np.ndarray, threshold: float) -> GroupResult:
 
 
 def normalise_scale(xy: np.ndarray, reference: float = SCALE_REFERENCE_M, clip=SCALE_CLIP) -> float:
-    """Scene scale in metres: median nearest-neighbour distance relative to ``reference``.
-
-    Returns a factor s (metres per scale unit, relative to the reference) clipped to ``clip``
-    times the reference; 1 m-based parameters are multiplied by it. With fewer than 3 people
-    the median is meaningless and the reference itself is returned."""
+    """Scale factor of a frame: median nearest-neighbour distance / ``reference``, clipped to
+    ``clip`` (the clip keeps two far-apart strangers from being scaled into conversation).
+    Metre parameters are multiplied by it. Fewer than 3 people: 1."""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
     if len(xy) < 3:
         return 1.0
@@ -243,7 +253,8 @@ def detect_groups(
     stride: float = DEFAULT_STRIDE,
     mdl: float = DEFAULT_MDL,
     body_radius: float = DEFAULT_BODY_RADIUS,
-    orientation_weight: float = DEFAULT_ORIENTATION_WEIGHT,
+    orientation_sd=DEFAULT_ORIENTATION_SD,
+    proposal_sd: float = DEFAULT_PROPOSAL_SD,
     normalise: bool = False,
 ) -> GroupResult:
     """GCFF with parameters in metres; scaled by the frame's ``normalise_scale`` when asked.
@@ -251,7 +262,7 @@ def detect_groups(
     Positions in metres (REP 103 floor x, y or any metric ground frame)."""
     s = normalise_scale(xy) if normalise else 1.0
     return gcff(xy, theta, stride=stride * s, mdl=mdl * s * s, body_radius=body_radius * s,
-                orientation_weight=orientation_weight)
+                orientation_sd=orientation_sd, proposal_sd=proposal_sd * s)
 
 
 def join_spot(
@@ -262,7 +273,7 @@ def join_spot(
     side_weight: float = 0.25,
 ) -> tuple[np.ndarray, float]:
     """Where a newcomer could stand: on the o-space circle, in the widest angular gap between
-    members; among gaps within 25% of the widest... weighted towards the robot's side.
+    members, weighted towards the robot's side.
 
     Returns (point (2,), gap width in radians). Score = gap width * (1 + side_weight * cos of the
     angle between the gap's middle and the direction centre -> robot), so a slightly narrower gap

@@ -15,7 +15,8 @@ Cues, all turned into one cost over a 1-degree grid of alpha:
   side (soft visibility limits with a 15 degree ramp). This settles front versus back when the
   pose estimator's left/right labels are unreliable, as they are for people seen from behind.
 The body cost uses the head cues with head = body (weakened); the head cost uses head cues only.
-Confidence is the posterior mass within +-30 degrees of the best angle (cost read as -2 log p).
+Confidence is the posterior mass within +-30 degrees of the best angle (cost read as -2 log p);
+sd is the posterior's circular SD, which the group detector uses to weight the orientation.
 """
 
 from __future__ import annotations
@@ -48,11 +49,13 @@ _GRID = np.radians(np.arange(-180.0, 180.0, 1.0))
 @dataclass(frozen=True)
 class Orientation:
     """yaw: floor yaw (radians, REP 103); relative: alpha (radians, from the viewing ray);
-    confidence in [0, 1]; view: which side of the person the camera sees."""
+    confidence in [0, 1]; sd: circular SD of the posterior (radians; large when bimodal);
+    view: which side of the person the camera sees."""
 
     yaw: float
     relative: float
     confidence: float
+    sd: float
     view: str  # "front", "back", "left side", "right side"
 
 
@@ -69,11 +72,35 @@ def _wrap(a):
     return (np.asarray(a) + math.pi) % (2 * math.pi) - math.pi
 
 
-def _lateral(pose: Pose, name: str, ref_u: float, m_per_px: float, min_score: float):
-    xy, s = pose.point(name)
-    if s < min_score or not np.isfinite(xy).all():
-        return None
-    return (float(xy[0]) - ref_u) * m_per_px
+class _Lateral:
+    """Image-lateral offsets, in metres across the viewing ray at the person, of keypoints from a
+    reference pixel. Each keypoint's ray is turned into a horizontal bearing on the floor (through
+    the intrinsics and the camera pitch), so points above one another on the person share a
+    bearing even when the camera looks down; offset = -floor range * bearing difference
+    (positive = to the camera's right, like image u)."""
+
+    def __init__(self, pose: Pose, fx: float, fy: float, cx: float, cy: float, range_m: float,
+                 pitch_deg: float, min_score: float):
+        self.pose, self.range_m, self.min_score = pose, range_m, min_score
+        self.fx, self.fy, self.cx, self.cy = fx, fy, cx, cy
+        t = math.radians(pitch_deg)
+        self.c, self.s = math.cos(t), math.sin(t)
+
+    def bearing(self, u: float, v: float) -> float:
+        # optical ray (x right, y down, z fwd) -> REP (fwd, left, up) -> pitched: fwd' = fwd c + up s
+        xr, yr = (u - self.cx) / self.fx, (v - self.cy) / self.fy
+        fwd, left, up = 1.0, -xr, -yr
+        return math.atan2(left, fwd * self.c + up * self.s)
+
+    def ref(self, uv) -> float:
+        return self.bearing(float(uv[0]), float(uv[1]))
+
+    def __call__(self, name: str, ref_bearing: float) -> float | None:
+        xy, s = self.pose.point(name)
+        if s < self.min_score or not np.isfinite(xy).all():
+            return None
+        d = (self.bearing(float(xy[0]), float(xy[1])) - ref_bearing + math.pi) % (2 * math.pi) - math.pi
+        return -self.range_m * d
 
 
 def _visibility_cost(pose: Pose, min_score: float, grid: np.ndarray) -> np.ndarray:
@@ -88,12 +115,11 @@ def _visibility_cost(pose: Pose, min_score: float, grid: np.ndarray) -> np.ndarr
     return cost
 
 
-def _head_offset_cost(pose: Pose, ref_u: float, m_per_px: float, sd_px_m: float, min_score: float,
-                      grid: np.ndarray) -> np.ndarray:
+def _head_offset_cost(lat: _Lateral, ref_b: float, sd_px_m: float, grid: np.ndarray) -> np.ndarray:
     cost = np.zeros_like(grid)
     sd = math.hypot(HEAD_SD_M, sd_px_m)
     for name, (a, b) in HEAD_MODEL.items():
-        obs = _lateral(pose, name, ref_u, m_per_px, min_score)
+        obs = lat(name, ref_b)
         if obs is None:
             continue
         pred = -a * np.sin(grid) - b * np.cos(grid)
@@ -101,10 +127,10 @@ def _head_offset_cost(pose: Pose, ref_u: float, m_per_px: float, sd_px_m: float,
     return cost
 
 
-def _pair_cost(pose: Pose, left: str, right: str, width: float, m_per_px: float, sd_px_m: float,
-               min_score: float, grid: np.ndarray) -> np.ndarray | None:
-    lo = _lateral(pose, left, 0.0, m_per_px, min_score)
-    ro = _lateral(pose, right, 0.0, m_per_px, min_score)
+def _pair_cost(lat: _Lateral, left: str, right: str, width: float, ref_b: float, sd_px_m: float,
+               grid: np.ndarray) -> np.ndarray | None:
+    lo = lat(left, ref_b)
+    ro = lat(right, ref_b)
     if lo is None or ro is None:
         return None
     sd = math.hypot(WIDTH_SD_M, math.sqrt(2) * sd_px_m)
@@ -117,50 +143,50 @@ def _summarise(cost: np.ndarray, bearing: float) -> Orientation:
     i = int(np.argmin(cost))
     alpha = float(_GRID[i])
     near = np.abs(np.degrees(_wrap(_GRID - alpha))) <= CONFIDENCE_WINDOW_DEG
-    return Orientation(float(_wrap(bearing + alpha)), alpha, float(p[near].sum()), view_name(alpha))
+    resultant = abs(complex((p * np.cos(_GRID)).sum(), (p * np.sin(_GRID)).sum()))
+    sd = math.sqrt(-2 * math.log(min(max(resultant, 1e-12), 1.0)))
+    return Orientation(float(_wrap(bearing + alpha)), alpha, float(p[near].sum()), sd, view_name(alpha))
 
 
 def estimate_orientation(
     pose: Pose,
-    depth_m: float,
-    fx: float,
-    cx: float,
+    camera,
+    range_m: float,
     bearing_rad: float,
+    *,
+    pitch_deg: float = 0.0,
     min_score: float = 0.2,
 ) -> tuple[Orientation | None, Orientation | None]:
-    """(body, head) orientation of one person at optical depth ``depth_m`` (the torso point's).
+    """(body, head) orientation of one person.
 
-    ``bearing_rad`` is the person's direction from the robot on the floor (atan2(y, x), REP 103).
-    Body needs both shoulders (or both hips); head needs at least one head point."""
-    ls, s_l = pose.point("left_shoulder")
-    rs, s_r = pose.point("right_shoulder")
-    ok_sh = min(s_l, s_r) >= min_score and np.isfinite(ls).all() and np.isfinite(rs).all()
-    ref_u = float((ls[0] + rs[0]) / 2) if ok_sh else None
-    # Image-lateral pixels -> metres across the viewing ray at this depth (see docs/scene.md).
-    b_img = math.atan2((ref_u if ref_u is not None else cx) - cx, fx)
-    m_per_px = depth_m * math.cos(b_img) / fx
-    sd_px_m = KEYPOINT_SD_PX * m_per_px
+    ``camera``: a CameraModel with intrinsics at the pose's image size; ``range_m`` and
+    ``bearing_rad``: the torso point's horizontal distance and direction from the camera on the
+    floor (REP 103, atan2(y, x)); ``pitch_deg``: camera pitch, positive down.
+    Body needs both shoulders (or both hips); head needs a torso reference and a head point."""
+    lat = _Lateral(pose, camera.fx, camera.fy, camera.cx, camera.cy, range_m, pitch_deg, min_score)
+    ref = None
+    for a, b in (("left_shoulder", "right_shoulder"), ("left_hip", "right_hip")):
+        pa, sa = pose.point(a)
+        pb, sb = pose.point(b)
+        if min(sa, sb) >= min_score and np.isfinite(pa).all() and np.isfinite(pb).all():
+            ref = (pa + pb) / 2
+            break
+    if ref is None:
+        return None, None
+    ref_b = lat.ref(ref)
+    sd_px_m = KEYPOINT_SD_PX * range_m / camera.fx
 
     grid = _GRID
     vis = _visibility_cost(pose, min_score, grid)
     head_pts = [n for n in HEAD_MODEL if pose.point(n)[1] >= min_score]
-
     body_terms = [c for c in (
-        _pair_cost(pose, "left_shoulder", "right_shoulder", SHOULDER_WIDTH_M, m_per_px, sd_px_m, min_score, grid),
-        _pair_cost(pose, "left_hip", "right_hip", HIP_WIDTH_M, m_per_px, sd_px_m, min_score, grid),
+        _pair_cost(lat, "left_shoulder", "right_shoulder", SHOULDER_WIDTH_M, ref_b, sd_px_m, grid),
+        _pair_cost(lat, "left_hip", "right_hip", HIP_WIDTH_M, ref_b, sd_px_m, grid),
     ) if c is not None]
     body = head = None
-    if ref_u is None:
-        lh, s_lh = pose.point("left_hip")
-        rh, s_rh = pose.point("right_hip")
-        if min(s_lh, s_rh) >= min_score:
-            ref_u = float((lh[0] + rh[0]) / 2)
+    head_cost = _head_offset_cost(lat, ref_b, sd_px_m, grid) if head_pts else 0.0
     if body_terms:
-        cost = sum(body_terms) + 0.5 * vis
-        if ref_u is not None and head_pts:
-            cost = cost + 0.5 * _head_offset_cost(pose, ref_u, m_per_px, sd_px_m, min_score, grid)
-        body = _summarise(cost, bearing_rad)
-    if head_pts and ref_u is not None:
-        cost = vis + _head_offset_cost(pose, ref_u, m_per_px, sd_px_m, min_score, grid)
-        head = _summarise(cost, bearing_rad)
+        body = _summarise(sum(body_terms) + 0.5 * vis + 0.5 * head_cost, bearing_rad)
+    if head_pts:
+        head = _summarise(vis + head_cost, bearing_rad)
     return body, head

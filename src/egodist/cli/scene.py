@@ -1,0 +1,141 @@
+"""``egodist scene``: where everyone stands, which way they face, and who talks with whom."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from egodist.camera import CameraError
+from egodist.cli.estimate import add_camera_arguments, add_pose_arguments, camera_from_args
+
+EXAMPLES = """examples:
+  egodist scene photo.jpg --hfov 60 --camera-height 1.2 --plot out/birdseye
+      floor positions, orientations, Hall zones and F-formations; a bird's-eye PNG per image
+  egodist scene frames/ --fx 525 --camera-height 1.1 --pitch 10 --out scene.jsonl --annotate out/img
+      a camera 1.1 m up, pitched down 10 degrees; JSON Lines (key "scene") and annotated images
+  egodist scene frames/ --keypoints openpose_json/ --fx 525
+      OpenPose JSON instead of the built-in MoveNet model
+
+Positions are ROS REP 103 (x forward, y left, z up) on the floor below the camera (at the camera
+when --camera-height is not given); orientations are floor yaw in degrees, 0 = forward, + = left.
+Zones: intimate < 0.45 m, personal < 1.2 m, social < 3.6 m, public beyond (Hall 1966).
+Groups: GCFF (Setti et al. 2015) on positions and body orientations. See docs/scene.md.
+"""
+
+
+def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("scene geometry")
+    g.add_argument("--camera-height", type=float, default=None, metavar="M",
+                   help="camera height above the floor in metres (origin on the floor below the camera)")
+    g.add_argument("--pitch", type=float, default=0.0, metavar="DEG",
+                   help="camera pitch, degrees, positive = looking down (default 0)")
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "scene",
+        help="floor positions, orientations, proxemic zones and conversational groups",
+        description="The social scene in images: positions on the floor, body/head orientation, "
+                    "Hall's proxemic zones and F-formations (GCFF).",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("paths", nargs="*", metavar="IMAGE", help="image files and folders (recursive)")
+    add_camera_arguments(p)
+    add_pose_arguments(p)
+    add_scene_arguments(p)
+    p.add_argument("--keypoints", metavar="DIR",
+                   help="read OpenPose JSON (<image stem>_keypoints.json) instead of running a model")
+    p.add_argument("--image-size", metavar="WxH", help="with --keypoints and no images: the images' size")
+    p.add_argument("--out", metavar="FILE", help="JSON Lines output, one object per image (default: stdout)")
+    p.add_argument("--plot", metavar="DIR", help="write a bird's-eye PNG per image here")
+    p.add_argument("--annotate", metavar="DIR", help="write annotated images here")
+    p.add_argument("--quiet", action="store_true", help="no summary on stderr")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from egodist.cli.estimate import _jobs, _one, _parse_size
+    from egodist.output.writers import JsonlWriter
+    from egodist.pipeline import Estimator
+    from egodist.scene import build_scene
+    from egodist.sources.images import expand_paths
+
+    try:
+        camera = camera_from_args(args)
+        if args.keypoints and not args.paths and not args.image_size:
+            raise CameraError("--keypoints without images needs --image-size WxH")
+        size = _parse_size(args.image_size) if args.image_size else None
+        if args.camera_height is not None and not args.camera_height > 0:
+            raise CameraError(f"--camera-height must be > 0 metres, got {args.camera_height}")
+    except CameraError as exc:
+        print(f"egodist scene: {exc}", file=sys.stderr)
+        return 2
+    if not args.paths and not args.keypoints:
+        print("egodist scene: give at least one image or folder (see --help)", file=sys.stderr)
+        return 2
+
+    estimator = Estimator(camera, None, min_score=args.min_score)
+    jobs = _jobs(args, expand_paths(args.paths))
+    failures = 0
+    out = JsonlWriter(args.out) if args.out else None
+    try:
+        from tqdm import tqdm
+
+        for job in tqdm(jobs, unit="img", disable=len(jobs) <= 3 or None, file=sys.stderr, desc="scene"):
+            result, image = _one(estimator, job, args, size)
+            if not result.error:
+                try:
+                    attach_scene(result, camera, args.camera_height, args.pitch, args.min_score,
+                                 plot_dir=args.plot)
+                except (CameraError, ValueError) as exc:
+                    result.error = f"{result.path}: {exc}"
+            if result.error:
+                failures += 1
+                print(f"egodist scene: {result.error}", file=sys.stderr)
+            if out:
+                out.write(result)
+            else:
+                print(json.dumps(result.to_dict(), allow_nan=False), flush=True)
+            if args.annotate and image is not None and not result.error:
+                from egodist.output.annotate import annotate, write_image
+
+                write_image(Path(args.annotate) / f"{_stem(result)}.png", annotate(image, result, args.min_score))
+            if not args.quiet and not result.error:
+                _summary(result)
+    finally:
+        if out:
+            out.close(ok=True)
+    if failures:
+        print(f"egodist scene: {failures} of {len(jobs)} inputs could not be processed", file=sys.stderr)
+        return 1
+    return 0
+
+
+def attach_scene(result, camera, camera_height_m, pitch_deg, min_score=0.2, plot_dir=None):
+    """Build the scene of one ImageResult, put it in ``result.extra["scene"]`` and optionally
+    write its bird's-eye PNG to ``plot_dir/<stem>_scene.png``. Returns the Scene."""
+    from egodist.scene import build_scene
+
+    scene = build_scene(result, camera, camera_height_m, pitch_deg, min_score=min_score)
+    result.extra["scene"] = scene.to_dict()
+    if plot_dir:
+        from egodist.scene.plot import save_scene_plot
+
+        save_scene_plot(scene, Path(plot_dir) / f"{_stem(result)}_scene.png", title=str(result.path))
+    return scene
+
+
+def _stem(result) -> str:
+    return Path(result.path).stem if result.path else "image"
+
+
+def _summary(result) -> None:
+    sc = result.extra.get("scene", {})
+    parts = [f"#{p['id']} {p['distance_m']:.2f} m {p['zone']}" for p in sc.get("people", [])]
+    groups = ["{" + ",".join(str(m) for m in g["members"]) + "}" for g in sc.get("groups", [])]
+    print(f"{result.path}: {len(parts)} placed" + (": " + ", ".join(parts) if parts else "")
+          + (f"; groups {' '.join(groups)}" if groups else ""), file=sys.stderr)
