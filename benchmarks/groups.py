@@ -60,6 +60,10 @@ def gcff_detector(xy, theta):
     return G.gcff(xy, theta)
 
 
+def gcff_normalised_detector(xy, theta):
+    return G.detect_groups(xy, theta, normalise=True)
+
+
 def baseline_detector(xy, theta):
     return G.distance_groups(xy, BASELINE_THRESHOLD_M)
 
@@ -121,10 +125,13 @@ def main(argv=None) -> int:
         cg = evaluate(frames, gcff_detector)
         ms = 1000 * (time.perf_counter() - t0) / len(frames)
         cb = evaluate(frames, baseline_detector)
+        cn = evaluate(frames, gcff_normalised_detector)
         table[name] = {"frames": len(frames), "gt_groups": n_gt, "gcff_ms_per_frame": ms,
                        "gcff": {str(round(t, 3)): _prf(c) for t, c in cg.items()},
-                       "baseline": {str(round(t, 3)): _prf(c) for t, c in cb.items()}}
-        for meth, c in (("GCFF", cg), (f"distance < {BASELINE_THRESHOLD_M:g} m", cb)):
+                       "baseline": {str(round(t, 3)): _prf(c) for t, c in cb.items()},
+                       "gcff_scale_normalised": {str(round(t, 3)): _prf(c) for t, c in cn.items()}}
+        for meth, c in (("GCFF", cg), ("GCFF, scale-normalised", cn),
+                        (f"distance < {BASELINE_THRESHOLD_M:g} m", cb)):
             a, b = c[2 / 3], c[1.0]
             rows.append(f"| {name} | {len(frames)} | {n_gt} | {meth} | {a.precision:.3f} | {a.recall:.3f} | "
                         f"**{a.f1:.3f}** | {b.precision:.3f} | {b.recall:.3f} | {b.f1:.3f} |")

@@ -1,0 +1,156 @@
+"""Group detector on arrays, the F-formation metric, and the dataset reader on the real files."""
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from egodist.scene.dataset import DatasetError, read_annotations, sequence_dirs
+from egodist.scene.evaluate import Counts, match_frame
+from egodist.scene.groups import (
+    detect_groups, distance_groups, gcff, join_spot, normalise_scale, orientation_weight, visibility_cost,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = Path(os.environ.get("EGODIST_SHARED_DATA", ROOT.parent / "shared" / "data"))
+FFORMATION = DATA / "fformation"
+needs_data = pytest.mark.skipif(not (FFORMATION / "CoffeeBreak").is_dir(), reason=f"{FFORMATION} not present")
+
+
+def partition(res):
+    return sorted(sorted(m.tolist()) for m in res.members)
+
+
+def circle(n, centre=(0.0, 0.0), radius=0.7, phase=0.0):
+    a = phase + 2 * math.pi * np.arange(n) / n
+    xy = np.array(centre) + radius * np.stack([np.cos(a), np.sin(a)], 1)
+    return xy, a + math.pi
+
+
+def test_circle_and_pair_and_loner():
+    xy1, th1 = circle(5, (0, 0), 0.8)
+    xy = np.vstack([xy1, [[4.0, 0.0], [5.2, 0.0], [2.0, 4.0]]])
+    th = np.concatenate([th1, [0.0, math.pi, 1.0]])
+    res = gcff(xy, th)
+    assert partition(res) == [[0, 1, 2, 3, 4], [5, 6]]
+    assert res.labels[7] == -1
+    c = res.centres[res.labels[0]]
+    assert np.linalg.norm(c) < 0.15 and res.radii[res.labels[0]] == pytest.approx(0.8, abs=0.1)
+
+
+def test_exact_orientations_reduce_to_gcff_cost():
+    # With orientation SD 0 the weight is 1: GCFF's squared distance to the proposal.
+    assert orientation_weight(0.6, 0.0) == pytest.approx(1.0)
+    assert orientation_weight(0.6, math.radians(26)) < 0.35
+    # Back to back at 1 m: never a group with exact orientations.
+    res = gcff(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([math.pi, 0.0]), orientation_sd=0.0)
+    assert res.members == []
+
+
+def test_invariant_to_rigid_motion_and_order():
+    rng = np.random.default_rng(3)
+    xy1, th1 = circle(4, (0, 0), 0.7)
+    xy2, th2 = circle(3, (3.5, 1.0), 0.6, 0.4)
+    xy = np.vstack([xy1, xy2, [[-3.0, 3.0]]])
+    th = np.concatenate([th1, th2, [0.2]])
+    base = partition(gcff(xy, th))
+    rot = 1.1
+    R = np.array([[math.cos(rot), -math.sin(rot)], [math.sin(rot), math.cos(rot)]])
+    assert partition(gcff(xy @ R.T + [10.0, -4.0], th + rot)) == base
+    perm = rng.permutation(len(xy))
+    moved = gcff(xy[perm], th[perm])
+    assert sorted(sorted(perm[m].tolist()) for m in moved.members) == base
+    assert base == [[0, 1, 2, 3], [4, 5, 6]]
+
+
+def test_visibility_someone_in_between():
+    # A and B face each other 2 m apart; C stands right between them, facing sideways.
+    xy = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 0.02]])
+    cost = visibility_cost(xy, np.array([[1.5, 0.0]]), 0.15, 1e3)
+    assert cost[0, 0] == 1e3 and cost[1, 0] == 0.0
+    res = gcff(xy, np.array([0.0, math.pi, math.pi / 2]), stride=1.0, mdl=2.0)
+    assert [0, 1] not in partition(res)
+
+
+def test_distance_baseline_connected_components():
+    xy = np.array([[0, 0], [0.8, 0], [1.6, 0], [5, 5], [5.5, 5], [9, 9]], dtype=float)
+    assert partition(distance_groups(xy, 1.0)) == [[0, 1, 2], [3, 4]]
+    assert partition(distance_groups(xy, 0.6)) == [[3, 4]]
+
+
+def test_normalised_scale_is_unit_free():
+    xy1, th1 = circle(4, (0, 0), 0.7)
+    xy2, th2 = circle(3, (3.5, 1.0), 0.6)
+    xy = np.vstack([xy1, xy2])
+    th = np.concatenate([th1, th2])
+    # Scaling the whole scene by the clip band's limits leaves the partition unchanged.
+    s = normalise_scale(xy)
+    assert 0.6 <= s <= 1.2
+    assert partition(detect_groups(xy * 1.15, th, normalise=True)) == partition(detect_groups(xy, th))
+
+
+def test_join_spot_in_widest_gap_towards_robot():
+    # Three people on a circle around (3, 0) leaving the side towards the robot (-x) open.
+    ang = np.radians([0, 90, -90])
+    centre = np.array([3.0, 0.0])
+    xy = centre + 0.8 * np.stack([np.cos(ang), np.sin(ang)], 1)
+    spot, gap = join_spot(xy, centre, 0.8, robot_xy=(0, 0))
+    np.testing.assert_allclose(spot, [2.2, 0.0], atol=1e-9)
+    assert math.degrees(gap) == pytest.approx(180)
+    # Equal gaps: the one facing the robot wins.
+    ang = np.radians([45, 135, 225, 315])
+    spot, _ = join_spot(centre + 0.8 * np.stack([np.cos(ang), np.sin(ang)], 1), centre, 0.8)
+    np.testing.assert_allclose(spot, [2.2, 0.0], atol=1e-9)
+
+
+def test_metric():
+    assert match_frame([(1, 2, 3)], [(1, 2, 3, 4)]) == Counts(1, 0, 0)  # 3/4 >= 2/3
+    assert match_frame([(1, 2, 3)], [(1, 2, 3, 4)], 1.0) == Counts(0, 1, 1)
+    assert match_frame([(1, 2)], [(1, 2, 3)]) == Counts(1, 0, 0)  # 2/3
+    assert match_frame([(1, 2)], [(1, 2, 3, 4)]) == Counts(0, 1, 1)  # 2/4
+    # Singletons are dropped on both sides (GCFF convention).
+    assert match_frame([(1, 2), (3,)], [(1, 2), (4,)]) == Counts(1, 0, 0)
+    c = Counts()
+    c.add(Counts(3, 1, 0))
+    c.add(Counts(1, 0, 2))
+    assert (c.precision, c.recall) == (0.8, pytest.approx(4 / 6))
+    assert c.f1 == pytest.approx(2 * 0.8 * (4 / 6) / (0.8 + 4 / 6))
+
+
+def test_reader_errors_name_the_file(tmp_path):
+    with pytest.raises(DatasetError, match="not found"):
+        read_annotations(tmp_path / "nope")
+    bad = tmp_path / "annotations.csv"
+    bad.write_text("gt_frame,timestamp,person_id,x,y,orientation_rad,group\n1,1,1,2.0,x,0,0\n")
+    with pytest.raises(DatasetError, match=r"annotations.csv:2: malformed"):
+        read_annotations(tmp_path)
+
+
+@needs_data
+def test_reader_on_coffeebreak():
+    seqs = {d.name: d for d in sequence_dirs(FFORMATION / "CoffeeBreak")}
+    assert sorted(seqs) == ["Seq1", "Seq2"]
+    frames = read_annotations(seqs["Seq1"])
+    assert len(frames) == 45
+    f = frames[0]
+    assert f.xy.shape == (len(f.ids), 2) and len(f.theta) == len(f.ids)
+    assert sorted(map(sorted, f.groups)) == [[1, 2], [4, 5]]
+    # Orientations are quantised to 4 directions; positions in about centimetres.
+    assert set(np.round(np.concatenate([fr.theta for fr in frames]), 2)) <= {0.0, 1.57, 3.14, 4.71}
+    assert 20 < np.abs(np.vstack([fr.xy for fr in frames])).max() < 2000
+    labels = f.labels()
+    assert labels[list(f.ids).index(6)] < 0
+
+
+@needs_data
+def test_gcff_beats_distance_baseline_on_coffeebreak():
+    for seq in ("Seq1", "Seq2"):
+        frames = read_annotations(FFORMATION / "CoffeeBreak" / seq)
+        g, b = Counts(), Counts()
+        for f in frames:
+            xy = f.xy / 100
+            g.add(match_frame([f.ids[m] for m in gcff(xy, f.theta).members], f.groups))
+            b.add(match_frame([f.ids[m] for m in distance_groups(xy, 0.9).members], f.groups))
+        assert g.f1 > b.f1 and g.f1 > 0.75, (seq, g.f1, b.f1)
