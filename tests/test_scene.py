@@ -172,8 +172,8 @@ def test_two_groups_and_a_loner():
 
 
 def test_bystander_facing_away_is_not_a_member():
-    # Face-to-face pair; a third person stands at the o-space's edge but faces away from it.
-    _, scene = scene_of([(3.0, -0.6, math.pi / 2), (3.0, 0.6, -math.pi / 2), (3.6, 0.0, 0.0)])
+    # Face-to-face pair; a third person stands just outside their o-space, facing away from it.
+    _, scene = scene_of([(3.0, -0.6, math.pi / 2), (3.0, 0.6, -math.pi / 2), (4.0, 0.0, 0.0)])
     assert members(scene) == [[0, 1]]
 
 

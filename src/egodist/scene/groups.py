@@ -22,10 +22,12 @@ s_theta adds at stride D. w = 1 (exact orientations) is GCFF's cost; annotations
 directions (CoffeeBreak: uniform +-45 deg error, SD 26 deg) give w = 0.31; orientations from
 keypoints carry their own SD (egodist.scene.orientation).
 
-The paper solves step 3 with alpha-expansion (graph cuts with label costs). Here step 3 is a
-greedy coordinate descent on the same energy (ICM with label costs): single-person moves plus
-"dissolve a whole group into the others" moves, repeated until no move lowers E. With a few
-dozen people this reaches the same kind of minima and needs no graph-cut library.
+The paper solves step 3 with alpha-expansion (graph cuts with label costs, Delong et al. 2012).
+GCFF's energy has no pairwise terms, so each expansion move needs no graph cut: the optimal
+move decomposes over the current labels (``_expand``) and is computed exactly in closed form.
+Step 3 sweeps these moves over all candidates until none lowers E (a local minimum with respect
+to expansions, as in the paper). On 300 random 3-6 person scenes it reached the exhaustive
+minimum in 290 (docs/scene.md).
 
 Units: lengths in the unit of the positions (metres for every default here). ``detect_groups``
 can instead scale the parameters per frame by the median nearest-neighbour distance
@@ -43,7 +45,7 @@ from scipy.spatial.distance import cdist
 
 # One parameter set for every sequence, metres; chosen on CoffeeBreak (sweep in docs/scene.md).
 DEFAULT_STRIDE = 0.60
-DEFAULT_MDL = 0.50  # m^2: a lone person pays this; joining a group costs U (about m^2)
+DEFAULT_MDL = 0.60  # m^2: a lone person pays this; joining a group costs U (about m^2)
 DEFAULT_PROPOSAL_SD = 0.18  # m: spread of o-space proposals about the true centre
 # Orientation SD when nothing better is known: 4-direction quantisation (90 deg / sqrt(12)).
 DEFAULT_ORIENTATION_SD = math.radians(90.0) / math.sqrt(12.0)
@@ -111,43 +113,59 @@ def visibility_cost(xy: np.ndarray, centres: np.ndarray, body_radius: float, cos
     return out
 
 
+def _expand(unary: np.ndarray, mdl: float, labels: np.ndarray, alpha: int) -> tuple[np.ndarray, float]:
+    """The optimal alpha-expansion move (everyone keeps their label or takes ``alpha``) for
+    E = sum_i unary[i, l_i] + mdl * |used labels|. Without pairwise terms it decomposes over the
+    current labels: each label either sends its members with a gain to alpha, or all of them
+    (which also saves its label cost). Returns (labels, energy change)."""
+    delta = unary[:, alpha] - unary[np.arange(len(labels)), labels]
+    move = np.zeros(len(labels), dtype=bool)
+    change = 0.0
+    for lab in np.unique(labels):
+        if lab == alpha:
+            continue
+        idx = np.flatnonzero(labels == lab)
+        d = delta[idx]
+        neg = d < 0
+        partial = d[neg].sum() - (mdl if neg.all() else 0.0)
+        whole = d.sum() - mdl
+        if min(partial, whole) < 0:
+            if whole <= partial:
+                move[idx] = True
+                change += whole
+            else:
+                move[idx[neg]] = True
+                change += partial
+    if move.any() and not (labels == alpha).any():
+        change += mdl
+    if change < -1e-12:
+        out = labels.copy()
+        out[move] = alpha
+        return out, change
+    return labels, 0.0
+
+
 def _assign(unary: np.ndarray, mdl: float, labels: np.ndarray, max_sweeps: int = 50) -> np.ndarray:
-    """Greedy minimisation of sum_i unary[i, l_i] + mdl * |used labels| from ``labels``."""
-    n, k = unary.shape
+    """Minimise sum_i unary[i, l_i] + mdl * |used labels| from ``labels`` by alpha-expansion:
+    sweep the optimal expansion move of every label until none lowers the energy."""
     labels = labels.copy()
-    counts = np.bincount(labels, minlength=k)
     for _ in range(max_sweeps):
-        changed = False
-        for i in range(n):
-            cur = labels[i]
-            # Cost of label j for i, given everyone else: opening an empty label costs mdl;
-            # leaving cur empty saves mdl (counted as a bonus on every other label).
-            c = unary[i] + np.where(counts == 0, mdl, 0.0)
-            c[cur] = unary[i, cur]
-            if counts[cur] == 1:
-                c = c - mdl
-                c[cur] = unary[i, cur]
-            best = int(np.argmin(c))
-            if c[best] < c[cur] - 1e-12:
-                counts[cur] -= 1
-                counts[best] += 1
-                labels[i] = best
-                changed = True
-        # Dissolve moves: empty a whole label into the other used labels when that pays.
-        for lab in np.flatnonzero(counts):
-            members = np.flatnonzero(labels == lab)
-            others = np.flatnonzero(counts > 0)
-            others = others[others != lab]
-            if len(others) == 0:
+        improved = False
+        for alpha in range(unary.shape[1]):
+            labels, change = _expand(unary, mdl, labels, alpha)
+            improved |= change < 0
+        # Dissolve moves (not expansions): empty a label into the other used labels, each member
+        # to its best one, when the saved label cost pays for it.
+        for lab in np.unique(labels):
+            idx = np.flatnonzero(labels == lab)
+            others = np.setdiff1d(np.unique(labels), [lab])
+            if len(idx) == 0 or len(others) == 0:
                 continue
-            sub = unary[np.ix_(members, others)]
-            best = others[np.argmin(sub, axis=1)]
-            delta = sub.min(axis=1).sum() - unary[members, lab].sum() - mdl
-            if delta < -1e-12:
-                labels[members] = best
-                counts = np.bincount(labels, minlength=k)
-                changed = True
-        if not changed:
+            sub = unary[np.ix_(idx, others)]
+            if sub.min(axis=1).sum() - unary[idx, lab].sum() - mdl < -1e-12:
+                labels[idx] = others[np.argmin(sub, axis=1)]
+                improved = True
+        if not improved:
             break
     return labels
 
