@@ -27,7 +27,7 @@ GCFF's energy has no pairwise terms, so each expansion move needs no graph cut: 
 move decomposes over the current labels (``_expand``) and is computed exactly in closed form.
 Step 3 sweeps these moves over all candidates until none lowers E (a local minimum with respect
 to expansions, as in the paper). On 300 random 3-6 person scenes it reached the exhaustive
-minimum in 290 (docs/scene.md).
+minimum in 288 (docs/scene.md).
 
 Units: lengths in the unit of the positions (metres for every default here). ``detect_groups``
 can instead scale the parameters per frame by the median nearest-neighbour distance
