@@ -221,3 +221,19 @@ def test_birdseye_plot_png(tmp_path):
 
     img = cv2.imread(str(out))
     assert img.shape[0] >= 400 and img.std() > 10
+
+
+def test_back_view_with_swapped_left_right_labels_is_still_a_back():
+    # Pose estimators often label a person seen from behind as if seen from the front.
+    from egodist.pose.base import KP
+
+    pose = skeleton_pose(CAM, 3.0, 0.0, 0.0)
+    for a, b in (("left_shoulder", "right_shoulder"), ("left_hip", "right_hip"), ("left_ear", "right_ear"),
+                 ("left_elbow", "right_elbow"), ("left_wrist", "right_wrist"), ("left_knee", "right_knee"),
+                 ("left_ankle", "right_ankle")):
+        i, j = KP[a], KP[b]
+        pose.keypoints[[i, j]] = pose.keypoints[[j, i]]
+        pose.scores[[i, j]] = pose.scores[[j, i]]
+    res = ImageResult("s", W, H, people_from_poses([pose], CAM))
+    p = build_scene(res, CAM, camera_height_m=1.2).people[0]
+    assert p.view == "back" and ang_err(p.body_yaw_deg, 0.0) <= 40

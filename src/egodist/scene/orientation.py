@@ -13,7 +13,8 @@ Cues, all turned into one cost over a 1-degree grid of alpha:
   sin(alpha), i.e. which way a profile points;
 - which head points are reported at all: nose and eyes only from the front, each ear from its
   side (soft visibility limits with a 15 degree ramp). This settles front versus back when the
-  pose estimator's left/right labels are unreliable, as they are for people seen from behind.
+  pose estimator's left/right labels are unreliable, as they are for people seen from behind
+  (every cost is a mixture of the labels as given and, with a 15% chance, all swapped).
 The body cost uses the head cues with head = body (weakened); the head cost uses head cues only.
 Confidence is the posterior mass within +-30 degrees of the best angle (cost read as -2 log p);
 sd is the posterior's circular SD, which the group detector uses to weight the orientation.
@@ -42,6 +43,9 @@ VISIBILITY = {"nose": (0.0, 95.0), "left_eye": (10.0, 90.0), "right_eye": (-10.0
 VISIBILITY_RAMP_DEG = 15.0
 VISIBILITY_MISS = 0.1  # chance a detector misses or invents a point against the geometry
 CONFIDENCE_WINDOW_DEG = 30.0
+# Pose estimators sometimes swap the left/right labels of a whole body (mostly for people seen
+# from behind); the shoulder/hip order is then read as a mixture with this swap probability.
+LR_SWAP_PROB = 0.15
 
 _GRID = np.radians(np.arange(-180.0, 180.0, 1.0))
 
@@ -148,6 +152,53 @@ def _summarise(cost: np.ndarray, bearing: float) -> Orientation:
     return Orientation(float(_wrap(bearing + alpha)), alpha, float(p[near].sum()), sd, view_name(alpha))
 
 
+def swap_left_right(pose: Pose) -> Pose:
+    """The same pose with every left_/right_ keypoint label exchanged."""
+    kps, scores = pose.keypoints.copy(), pose.scores.copy()
+    for name, i in KP.items():
+        if name.startswith("left_"):
+            j = KP["right_" + name[5:]]
+            kps[[i, j]] = kps[[j, i]]
+            scores[[i, j]] = scores[[j, i]]
+    return Pose(kps, scores, pose.box, pose.score, dict(pose.extra), pose.layout)
+
+
+def _costs(pose: Pose, camera, range_m: float, pitch_deg: float, min_score: float):
+    """(body cost, head cost) over the grid for one labelling; None where the points are missing."""
+    lat = _Lateral(pose, camera.fx, camera.fy, camera.cx, camera.cy, range_m, pitch_deg, min_score)
+    ref = None
+    for a, b in (("left_shoulder", "right_shoulder"), ("left_hip", "right_hip")):
+        pa, sa = pose.point(a)
+        pb, sb = pose.point(b)
+        if min(sa, sb) >= min_score and np.isfinite(pa).all() and np.isfinite(pb).all():
+            ref = (pa + pb) / 2
+            break
+    if ref is None:
+        return None, None
+    ref_b = lat.ref(ref)
+    sd_px_m = KEYPOINT_SD_PX * range_m / camera.fx
+    grid = _GRID
+    vis = _visibility_cost(pose, min_score, grid)
+    has_head = any(pose.point(n)[1] >= min_score for n in HEAD_MODEL)
+    head_cost = _head_offset_cost(lat, ref_b, sd_px_m, grid) if has_head else 0.0
+    body_terms = [c for c in (
+        _pair_cost(lat, "left_shoulder", "right_shoulder", SHOULDER_WIDTH_M, ref_b, sd_px_m, grid),
+        _pair_cost(lat, "left_hip", "right_hip", HIP_WIDTH_M, ref_b, sd_px_m, grid),
+    ) if c is not None]
+    body = sum(body_terms) + 0.5 * vis + 0.5 * head_cost if body_terms else None
+    head = vis + head_cost if has_head else None
+    return body, head
+
+
+def _mixture(straight, swapped):
+    """-2 log of the label-swap mixture of two costs (-2 log p each)."""
+    if straight is None:
+        return None
+    m = np.minimum(straight, swapped)
+    return m - 2 * np.log((1 - LR_SWAP_PROB) * np.exp(-(straight - m) / 2)
+                          + LR_SWAP_PROB * np.exp(-(swapped - m) / 2))
+
+
 def estimate_orientation(
     pose: Pose,
     camera,
@@ -162,31 +213,10 @@ def estimate_orientation(
     ``camera``: a CameraModel with intrinsics at the pose's image size; ``range_m`` and
     ``bearing_rad``: the torso point's horizontal distance and direction from the camera on the
     floor (REP 103, atan2(y, x)); ``pitch_deg``: camera pitch, positive down.
-    Body needs both shoulders (or both hips); head needs a torso reference and a head point."""
-    lat = _Lateral(pose, camera.fx, camera.fy, camera.cx, camera.cy, range_m, pitch_deg, min_score)
-    ref = None
-    for a, b in (("left_shoulder", "right_shoulder"), ("left_hip", "right_hip")):
-        pa, sa = pose.point(a)
-        pb, sb = pose.point(b)
-        if min(sa, sb) >= min_score and np.isfinite(pa).all() and np.isfinite(pb).all():
-            ref = (pa + pb) / 2
-            break
-    if ref is None:
-        return None, None
-    ref_b = lat.ref(ref)
-    sd_px_m = KEYPOINT_SD_PX * range_m / camera.fx
-
-    grid = _GRID
-    vis = _visibility_cost(pose, min_score, grid)
-    head_pts = [n for n in HEAD_MODEL if pose.point(n)[1] >= min_score]
-    body_terms = [c for c in (
-        _pair_cost(lat, "left_shoulder", "right_shoulder", SHOULDER_WIDTH_M, ref_b, sd_px_m, grid),
-        _pair_cost(lat, "left_hip", "right_hip", HIP_WIDTH_M, ref_b, sd_px_m, grid),
-    ) if c is not None]
-    body = head = None
-    head_cost = _head_offset_cost(lat, ref_b, sd_px_m, grid) if head_pts else 0.0
-    if body_terms:
-        body = _summarise(sum(body_terms) + 0.5 * vis + 0.5 * head_cost, bearing_rad)
-    if head_pts:
-        head = _summarise(vis + head_cost, bearing_rad)
-    return body, head
+    Body needs both shoulders (or both hips); head needs a torso reference and a head point.
+    Both labellings (as given, and left/right swapped) are scored and mixed (LR_SWAP_PROB)."""
+    body0, head0 = _costs(pose, camera, range_m, pitch_deg, min_score)
+    body1, head1 = _costs(swap_left_right(pose), camera, range_m, pitch_deg, min_score)
+    body, head = _mixture(body0, body1), _mixture(head0, head1)
+    return (None if body is None else _summarise(body, bearing_rad),
+            None if head is None else _summarise(head, bearing_rad))
