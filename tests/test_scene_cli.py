@@ -82,3 +82,11 @@ def test_estimate_without_scene_is_unchanged(tmp_path):
     out = tmp_path / "p.jsonl"
     assert main(["estimate", str(photo), "--hfov", "60", "--out", str(out), "--quiet"]) == 0
     assert "scene" not in json.loads(out.read_text().splitlines()[0])
+
+
+def test_scene_needs_a_camera_with_intrinsics(tmp_path, capsys):
+    prof = tmp_path / "cam.json"
+    CameraModel(k=100.0, image_size=(640, 480), name="nofx").save(prof)
+    assert main(["estimate", "x.png", "--profile", str(prof), "--scene"]) == 2
+    assert "intrinsics" in capsys.readouterr().err
+    assert main(["scene", "x.png", "--profile", str(prof)]) == 2

@@ -107,6 +107,10 @@ def run(args: argparse.Namespace) -> int:
         if args.keypoints and not args.paths and not args.image_size:
             raise CameraError("--keypoints without images needs --image-size WxH")
         size = _parse_size(args.image_size) if args.image_size else None
+        if getattr(args, "scene", False):
+            from egodist.cli.scene import check_scene_arguments
+
+            check_scene_arguments(args, camera)
     except CameraError as exc:
         print(f"egodist estimate: {exc}", file=sys.stderr)
         return 2

@@ -33,6 +33,15 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
                    help="camera pitch, degrees, positive = looking down (default 0)")
 
 
+def check_scene_arguments(args: argparse.Namespace, camera) -> None:
+    """CameraError when the scene cannot be built with these arguments."""
+    if args.camera_height is not None and not args.camera_height > 0:
+        raise CameraError(f"--camera-height must be > 0 metres, got {args.camera_height}")
+    if getattr(camera, "fx", 1.0) is None:
+        raise CameraError(f"camera '{camera.name}' has no intrinsics (fx): floor positions need "
+                          "--fx, --hfov or a profile with fx")
+
+
 def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "scene",
@@ -69,8 +78,7 @@ def run(args: argparse.Namespace) -> int:
         if args.keypoints and not args.paths and not args.image_size:
             raise CameraError("--keypoints without images needs --image-size WxH")
         size = _parse_size(args.image_size) if args.image_size else None
-        if args.camera_height is not None and not args.camera_height > 0:
-            raise CameraError(f"--camera-height must be > 0 metres, got {args.camera_height}")
+        check_scene_arguments(args, camera)
     except CameraError as exc:
         print(f"egodist scene: {exc}", file=sys.stderr)
         return 2

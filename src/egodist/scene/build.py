@@ -42,8 +42,8 @@ class ScenePerson:
     view: str | None = None
     head_yaw_deg: float | None = None
     head_confidence: float | None = None
+    head_sd_deg: float | None = None
     group: int = -1
-    _head_sd_deg: float | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -53,7 +53,8 @@ class ScenePerson:
             "body_yaw_deg": _r(self.body_yaw_deg, 1), "body_confidence": _r(self.body_confidence, 3),
             "body_sd_deg": _r(self.body_sd_deg, 1),
             "view": self.view, "head_yaw_deg": _r(self.head_yaw_deg, 1),
-            "head_confidence": _r(self.head_confidence, 3), "group": self.group,
+            "head_confidence": _r(self.head_confidence, 3), "head_sd_deg": _r(self.head_sd_deg, 1),
+            "group": self.group,
         }
 
 
@@ -161,7 +162,7 @@ def scene_from_people(
                 sp.body_sd_deg = math.degrees(body.sd)
             if head is not None:
                 sp.head_yaw_deg, sp.head_confidence = math.degrees(head.yaw), head.confidence
-                sp._head_sd_deg = math.degrees(head.sd)
+                sp.head_sd_deg = math.degrees(head.sd)
         scene.people.append(sp)
 
     xy = np.array([p.position[:2] for p in scene.people]).reshape(-1, 2)
@@ -179,7 +180,7 @@ def scene_from_people(
             p = scene.people[i]
             use_body = p.body_yaw_deg is not None
             yaw.append(p.body_yaw_deg if use_body else p.head_yaw_deg)
-            sd.append(max(p.body_sd_deg if use_body else p._head_sd_deg, min_orientation_sd_deg))
+            sd.append(max(p.body_sd_deg if use_body else p.head_sd_deg, min_orientation_sd_deg))
         res = G.gcff(xy[oriented], np.radians(yaw), stride=stride, mdl=mdl, orientation_sd=np.radians(sd))
         for g, (idx, c, r) in enumerate(zip(res.members, res.centres, res.radii)):
             members = [scene.people[oriented[i]] for i in idx]
