@@ -70,7 +70,6 @@ def run(args: argparse.Namespace) -> int:
     from egodist.cli.estimate import _jobs, _one, _parse_size
     from egodist.output.writers import JsonlWriter
     from egodist.pipeline import Estimator
-    from egodist.scene import build_scene
     from egodist.sources.images import expand_paths
 
     try:
