@@ -31,7 +31,8 @@ def plot_scene(scene: Scene, title: str | None = None):
     fig = Figure(figsize=(6.4, 6.4), dpi=100)
     ax = fig.add_subplot(1, 1, 1)
     xs = [p.position[0] for p in scene.people] or [3.0]
-    reach = max(4.0, max(xs) + 1.0, *(abs(p.position[1]) + 1.0 for p in scene.people))
+    reach = max(4.0, max(xs) + 1.0)
+    side = max(2.0, *(abs(p.position[1]) + 1.0 for p in scene.people)) if scene.people else 2.0
     # Field of view.
     if scene.hfov_deg:
         half = scene.hfov_deg / 2
@@ -47,16 +48,20 @@ def plot_scene(scene: Scene, title: str | None = None):
     for p in scene.people:
         col = COLOURS[p.group % len(COLOURS)] if p.group >= 0 else "#555555"
         x, y = _pt(p.position[0], p.position[1])
-        ax.add_patch(Circle((x, y), 0.18, color=col, alpha=0.8))
+        ax.add_patch(Circle((x, y), 0.14, color=col, alpha=0.85, lw=0))
         if p.body_yaw_deg is not None:
             t = math.radians(p.body_yaw_deg)
-            dx, dy = _pt(0.45 * math.cos(t), 0.45 * math.sin(t))
-            ax.arrow(x, y, dx, dy, head_width=0.12, length_includes_head=True, color=col, alpha=0.6 + 0.4 * (p.body_confidence or 0))
+            dx, dy = _pt(0.5 * math.cos(t), 0.5 * math.sin(t))
+            ax.annotate("", xy=(x + dx, y + dy), xytext=(x, y),
+                        arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 1.2,
+                                    "alpha": 0.4 + 0.6 * (p.body_confidence or 0)})
         ax.annotate(f"{p.id}\n{p.distance_m:.1f} m", (x, y), xytext=(8, 6), textcoords="offset points", fontsize=7)
     ax.set_aspect("equal")
-    ax.set_xlim(-reach, reach)
+    ax.set_xlim(-side, side)
     ax.set_ylim(-0.8, reach + 0.3)
-    ax.set_xlabel("left  <-  y (m)  ->  right")
+    # Ticks show REP 103 y (positive to the left), although the page's right is -y.
+    ax.xaxis.set_major_formatter(lambda v, _pos: f"{-v + 0.0:g}")
+    ax.set_xlabel("y (m), + = left")
     ax.set_ylabel("x forward (m)")
     ax.grid(True, alpha=0.3)
     ax.set_title(title or f"{len(scene.people)} people, {len(scene.groups)} groups", fontsize=9)
