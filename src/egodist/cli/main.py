@@ -15,6 +15,7 @@ COMMAND_MODULES = [
     "egodist.cli.align",
     "egodist.cli.report",
     "egodist.cli.models",
+    "egodist.cli.scene",
 ]
 
 EPILOG = """examples:

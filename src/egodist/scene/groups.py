@@ -1,0 +1,308 @@
+"""Conversational groups (F-formations, Kendon 1990) from floor positions and body orientations.
+
+``gcff`` is a faithful, simplified GCFF (Setti, Russell, Bassetti & Cristani, "F-formation
+detection: individuating free-standing conversational groups in images", PLoS One 2015):
+
+1. every person i proposes an o-space centre mu_i = p_i + D * (cos theta_i, sin theta_i);
+2. the candidate centres are the current group centres plus every person's own proposal (so a
+   person can always leave a group and stand alone);
+3. people are assigned to candidates minimising
+       E = sum_i U(i, c_(l_i)) + V(i, l_i)  +  MDL * (number of candidates used),
+   U the (orientation-uncertainty weighted) squared distance from mu_i to the centre, below,
+   V the visibility term: a large cost when another person stands between i and the centre
+   (inside the segment i -> c, closer than a body radius), whatever group that person is in;
+4. each used candidate is moved to the mean proposal of its members; repeat 2-4 until the
+   labelling no longer changes (at most ``max_iter`` rounds).
+
+U: with r = |c - p_i| and delta the angle between i's orientation and the direction to c,
+GCFF's ||mu_i - c||^2 = (r - D)^2 + 2 D r (1 - cos delta). The second (angular) part is what an
+orientation error moves, so it is weighted by w_i = s_p^2 / (s_p^2 + D^2 s_theta_i^2): the
+proposal's positional variance s_p^2 against the tangential variance an orientation SD
+s_theta adds at stride D. w = 1 (exact orientations) is GCFF's cost; annotations quantised to 4
+directions (CoffeeBreak: uniform +-45 deg error, SD 26 deg) give w = 0.31; orientations from
+keypoints carry their own SD (egodist.scene.orientation).
+
+The paper solves step 3 with alpha-expansion (graph cuts with label costs, Delong et al. 2012).
+GCFF's energy has no pairwise terms, so each expansion move needs no graph cut: the optimal
+move decomposes over the current labels (``_expand``) and is computed exactly in closed form.
+Step 3 sweeps these moves over all candidates until none lowers E (a local minimum with respect
+to expansions, as in the paper). On 300 random 3-6 person scenes it reached the exhaustive
+minimum in 288 (docs/scene.md).
+
+Units: lengths in the unit of the positions (metres for every default here). ``detect_groups``
+can instead scale the parameters per frame by the median nearest-neighbour distance
+(``normalise_scale``); on CoffeeBreak it did not help (docs/scene.md), so it is off by default.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial.distance import cdist
+
+# One parameter set for every sequence, metres; chosen on CoffeeBreak (sweep in docs/scene.md).
+DEFAULT_STRIDE = 0.60
+DEFAULT_MDL = 0.60  # m^2: a lone person pays this; joining a group costs U (about m^2)
+DEFAULT_PROPOSAL_SD = 0.18  # m: spread of o-space proposals about the true centre
+# Orientation SD when nothing better is known: 4-direction quantisation (90 deg / sqrt(12)).
+DEFAULT_ORIENTATION_SD = math.radians(90.0) / math.sqrt(12.0)
+DEFAULT_BODY_RADIUS = 0.15
+DEFAULT_VISIBILITY_COST = 1e3
+# Median nearest-neighbour distance in CoffeeBreak / Synth frames: 0.76-0.89 m.
+SCALE_REFERENCE_M = 0.85
+SCALE_CLIP = (0.6, 1.2)
+
+
+@dataclass
+class GroupResult:
+    """Output of the group detector on one frame.
+
+    labels: (N,) group index per person, -1 = alone (singletons are not reported as groups).
+    centres: (G, 2) o-space centres; radii: (G,) mean member distance to the centre.
+    members: list of G index arrays into the input order."""
+
+    labels: np.ndarray
+    centres: np.ndarray
+    radii: np.ndarray
+    members: list[np.ndarray]
+
+
+def proposals(xy: np.ndarray, theta: np.ndarray, stride: float) -> np.ndarray:
+    """Each person's o-space centre proposal: ``stride`` in front of them."""
+    return xy + stride * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+
+
+def orientation_weight(stride: float, orientation_sd, proposal_sd: float = DEFAULT_PROPOSAL_SD) -> np.ndarray:
+    """w = s_p^2 / (s_p^2 + D^2 s_theta^2), per person when ``orientation_sd`` is an array."""
+    sd = np.asarray(orientation_sd, dtype=float)
+    return proposal_sd**2 / (proposal_sd**2 + (stride * sd) ** 2)
+
+
+def unary_cost(xy: np.ndarray, theta: np.ndarray, centres: np.ndarray, stride: float,
+               weight=1.0) -> np.ndarray:
+    """(N, K) cost of person i belonging to the o-space centred at c_k: (r - D)^2 +
+    w_i 2 D r (1 - cos delta) (module doc). ``weight`` w: scalar or (N,); 1 = GCFF exactly."""
+    d = centres[None, :, :] - xy[:, None, :]
+    r = np.hypot(d[..., 0], d[..., 1])
+    cos_delta = np.where(r > 1e-12, (d[..., 0] * np.cos(theta)[:, None] + d[..., 1] * np.sin(theta)[:, None])
+                         / np.maximum(r, 1e-12), 1.0)
+    w = np.broadcast_to(np.asarray(weight, dtype=float), (len(xy),))[:, None]
+    return (r - stride) ** 2 + w * 2 * stride * r * (1 - cos_delta)
+
+
+def visibility_cost(xy: np.ndarray, centres: np.ndarray, body_radius: float, cost: float) -> np.ndarray:
+    """(N, K) cost: ``cost`` where someone else stands between person i and centre k."""
+    n, k = len(xy), len(centres)
+    out = np.zeros((n, k))
+    if n < 2 or k == 0:
+        return out
+    seg = centres[None, :, :] - xy[:, None, :]  # (N, K, 2) i -> c
+    seg_len2 = np.maximum((seg**2).sum(-1), 1e-12)  # (N, K)
+    rel = xy[None, :, :] - xy[:, None, :]  # (N, N, 2) i -> j
+    # t of j's projection on segment i->c, for every (i, k, j)
+    t = np.einsum("ikd,ijd->ikj", seg, rel) / seg_len2[:, :, None]
+    proj = xy[:, None, None, :] + t[..., None] * seg[:, :, None, :]
+    d2 = ((xy[None, None, :, :] - proj) ** 2).sum(-1)  # (N, K, N)
+    blocked = (t > 0) & (t < 1) & (d2 < body_radius**2)
+    idx = np.arange(n)
+    blocked[idx, :, idx] = False
+    out[blocked.any(-1)] = cost
+    return out
+
+
+def _expand(unary: np.ndarray, mdl: float, labels: np.ndarray, alpha: int) -> tuple[np.ndarray, float]:
+    """The optimal alpha-expansion move (everyone keeps their label or takes ``alpha``) for
+    E = sum_i unary[i, l_i] + mdl * |used labels|. Without pairwise terms it decomposes over the
+    current labels: each label either sends its members with a gain to alpha, or all of them
+    (which also saves its label cost). Returns (labels, energy change)."""
+    delta = unary[:, alpha] - unary[np.arange(len(labels)), labels]
+    move = np.zeros(len(labels), dtype=bool)
+    change = 0.0
+    for lab in np.unique(labels):
+        if lab == alpha:
+            continue
+        idx = np.flatnonzero(labels == lab)
+        d = delta[idx]
+        neg = d < 0
+        partial = d[neg].sum() - (mdl if neg.all() else 0.0)
+        whole = d.sum() - mdl
+        if min(partial, whole) < 0:
+            if whole <= partial:
+                move[idx] = True
+                change += whole
+            else:
+                move[idx[neg]] = True
+                change += partial
+    if move.any() and not (labels == alpha).any():
+        change += mdl
+    if change < -1e-12:
+        out = labels.copy()
+        out[move] = alpha
+        return out, change
+    return labels, 0.0
+
+
+def _assign(unary: np.ndarray, mdl: float, labels: np.ndarray, max_sweeps: int = 50) -> np.ndarray:
+    """Minimise sum_i unary[i, l_i] + mdl * |used labels| from ``labels`` by alpha-expansion:
+    sweep the optimal expansion move of every label until none lowers the energy."""
+    labels = labels.copy()
+    for _ in range(max_sweeps):
+        improved = False
+        for alpha in range(unary.shape[1]):
+            labels, change = _expand(unary, mdl, labels, alpha)
+            improved |= change < 0
+        # Dissolve moves (not expansions): empty a label into the other used labels, each member
+        # to its best one, when the saved label cost pays for it.
+        for lab in np.unique(labels):
+            idx = np.flatnonzero(labels == lab)
+            others = np.setdiff1d(np.unique(labels), [lab])
+            if len(idx) == 0 or len(others) == 0:
+                continue
+            sub = unary[np.ix_(idx, others)]
+            if sub.min(axis=1).sum() - unary[idx, lab].sum() - mdl < -1e-12:
+                labels[idx] = others[np.argmin(sub, axis=1)]
+                improved = True
+        if not improved:
+            break
+    return labels
+
+
+def gcff(
+    xy: np.ndarray,
+    theta: np.ndarray,
+    *,
+    stride: float = DEFAULT_STRIDE,
+    mdl: float = DEFAULT_MDL,
+    body_radius: float = DEFAULT_BODY_RADIUS,
+    visibility: float = DEFAULT_VISIBILITY_COST,
+    orientation_sd=DEFAULT_ORIENTATION_SD,
+    proposal_sd: float = DEFAULT_PROPOSAL_SD,
+    max_iter: int = 10,
+) -> GroupResult:
+    """GCFF on one frame: positions (N, 2) and orientations (N,) radians, 0 along +x.
+
+    Lengths in the same unit as ``xy`` (``mdl`` in that unit squared). ``orientation_sd``:
+    radians, scalar or (N,) (0 = exact: GCFF's own cost). See the module doc."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    theta = np.asarray(theta, dtype=float).reshape(-1)
+    n = len(xy)
+    if len(theta) != n:
+        raise ValueError(f"{n} positions but {len(theta)} orientations")
+    if n == 0:
+        return GroupResult(np.zeros(0, int), np.zeros((0, 2)), np.zeros(0), [])
+    mu = proposals(xy, theta, stride)
+    w = orientation_weight(stride, orientation_sd, proposal_sd)
+    labels = np.arange(n)
+    centres = mu.copy()
+    for _ in range(max_iter):
+        # Candidates: current centres of used labels, then every individual proposal.
+        used = np.unique(labels)
+        group_c = np.array([mu[labels == u].mean(axis=0) for u in used])
+        cand = np.vstack([group_c, mu])
+        init = np.searchsorted(used, labels)
+        unary = unary_cost(xy, theta, cand, stride, w)
+        if visibility:
+            unary += visibility_cost(xy, cand, body_radius, visibility)
+        new = _assign(unary, mdl, init)
+        # Relabel compactly so labels index the next round's group list.
+        _, new = np.unique(new, return_inverse=True)
+        if np.array_equal(_canon(new), _canon(labels)):
+            labels = new
+            break
+        labels = new
+    used = np.unique(labels)
+    centres = np.array([mu[labels == u].mean(axis=0) for u in used])
+    return _result(xy, labels, centres)
+
+
+def _canon(labels: np.ndarray) -> tuple:
+    """Partition identity independent of label numbering."""
+    _, first = np.unique(labels, return_index=True)
+    order = {lab: r for r, lab in enumerate(labels[np.sort(first)])}
+    return tuple(order[x] for x in labels)
+
+
+def _result(xy: np.ndarray, labels: np.ndarray, centres: np.ndarray | None) -> GroupResult:
+    """Keep groups of two or more; number them 0..G-1; singletons get -1."""
+    out = -np.ones(len(xy), dtype=int)
+    cs, rs, ms = [], [], []
+    for u in np.unique(labels):
+        idx = np.flatnonzero(labels == u)
+        if len(idx) < 2:
+            continue
+        c = centres[u] if centres is not None else xy[idx].mean(axis=0)
+        out[idx] = len(ms)
+        cs.append(c)
+        rs.append(float(np.linalg.norm(xy[idx] - c, axis=1).mean()))
+        ms.append(idx)
+    return GroupResult(out, np.array(cs).reshape(-1, 2), np.array(rs), ms)
+
+
+def distance_groups(xy: np.ndarray, threshold: float) -> GroupResult:
+    """Baseline: people closer than ``threshold`` are linked; groups are connected components."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if len(xy) == 0:
+        return GroupResult(np.zeros(0, int), np.zeros((0, 2)), np.zeros(0), [])
+    adj = cdist(xy, xy) < threshold
+    _, labels = connected_components(adj, directed=False)
+    return _result(xy, labels, None)
+
+
+def normalise_scale(xy: np.ndarray, reference: float = SCALE_REFERENCE_M, clip=SCALE_CLIP) -> float:
+    """Scale factor of a frame: median nearest-neighbour distance / ``reference``, clipped to
+    ``clip`` (the clip keeps two far-apart strangers from being scaled into conversation).
+    Metre parameters are multiplied by it. Fewer than 3 people: 1."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if len(xy) < 3:
+        return 1.0
+    d = cdist(xy, xy)
+    np.fill_diagonal(d, np.inf)
+    med = float(np.median(d.min(axis=1)))
+    return float(np.clip(med / reference, *clip))
+
+
+def detect_groups(
+    xy: np.ndarray,
+    theta: np.ndarray,
+    *,
+    stride: float = DEFAULT_STRIDE,
+    mdl: float = DEFAULT_MDL,
+    body_radius: float = DEFAULT_BODY_RADIUS,
+    orientation_sd=DEFAULT_ORIENTATION_SD,
+    proposal_sd: float = DEFAULT_PROPOSAL_SD,
+    normalise: bool = False,
+) -> GroupResult:
+    """GCFF with parameters in metres; scaled by the frame's ``normalise_scale`` when asked.
+
+    Positions in metres (REP 103 floor x, y or any metric ground frame)."""
+    s = normalise_scale(xy) if normalise else 1.0
+    return gcff(xy, theta, stride=stride * s, mdl=mdl * s * s, body_radius=body_radius * s,
+                orientation_sd=orientation_sd, proposal_sd=proposal_sd * s)
+
+
+def join_spot(
+    xy: np.ndarray,
+    centre: np.ndarray,
+    radius: float,
+    robot_xy=(0.0, 0.0),
+    side_weight: float = 0.25,
+) -> tuple[np.ndarray, float]:
+    """Where a newcomer could stand: on the o-space circle, in the widest angular gap between
+    members, weighted towards the robot's side.
+
+    Returns (point (2,), gap width in radians). Score = gap width * (1 + side_weight * cos of the
+    angle between the gap's middle and the direction centre -> robot), so a slightly narrower gap
+    facing the robot beats a wider one behind the group."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    centre = np.asarray(centre, dtype=float)
+    ang = np.sort(np.arctan2(xy[:, 1] - centre[1], xy[:, 0] - centre[0]))
+    gaps = np.diff(np.concatenate([ang, ang[:1] + 2 * math.pi]))
+    mids = ang + gaps / 2
+    to_robot = math.atan2(robot_xy[1] - centre[1], robot_xy[0] - centre[0])
+    score = gaps * (1 + side_weight * np.cos(mids - to_robot))
+    b = int(np.argmax(score))
+    m = mids[b]
+    return centre + radius * np.array([math.cos(m), math.sin(m)]), float(gaps[b])
