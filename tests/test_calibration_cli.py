@@ -111,7 +111,7 @@ def test_bad_files_are_named_on_stderr(data, tmp_path, write_csv, capsys):
     bad = write_csv("bad.csv", [row(d_et_px="abc")])
     assert main(["fit", str(bad)]) == 1
     err = capsys.readouterr().err
-    assert f"1 row(s) skipped while reading:" in err and f"{bad}:2: d_et_px not a number: 'abc'" in err
+    assert "1 row(s) skipped while reading:" in err and f"{bad}:2: d_et_px not a number: 'abc'" in err
     missing = tmp_path / "missing.csv"
     missing.write_text("timestamp,source\n1,x\n")
     assert main(["analyze", str(missing)]) == 1

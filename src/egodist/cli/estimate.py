@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -66,6 +67,9 @@ def add_pose_arguments(parser: argparse.ArgumentParser) -> None:
                    help="tile side in image pixels (default 384); smaller tiles zoom in on smaller people, at more cost")
     g.add_argument("--min-score", type=float, default=0.2, metavar="S",
                    help="keypoint confidence needed to use a point (default 0.2)")
+    g.add_argument("--method", default="fused", metavar="NAME",
+                   help="distance method: fused (every body segment, with intervals; default), paper (the ear-torso "
+                        "cue of Equation 1 alone), torso (0.48 m shoulder-hip segment)")
 
 
 def make_backend(args: argparse.Namespace):
@@ -93,16 +97,9 @@ def register(sub) -> argparse.ArgumentParser:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("paths", nargs="*", metavar="PATH", help="image files and folders (recursive)")
+    add_input_arguments(p)
     add_camera_arguments(p)
     add_pose_arguments(p)
-    p.add_argument("--keypoints", metavar="DIR",
-                   help="read OpenPose JSON (<image stem>_keypoints.json, BODY_25 or COCO-18) instead of running a model")
-    p.add_argument("--image-size", metavar="WxH",
-                   help="with --keypoints and no images: the size of the images the keypoints came from")
-    p.add_argument("--method", default="fused", metavar="NAME",
-                   help="distance method: fused (every body segment, with intervals; default), paper (the ear-torso "
-                        "cue of Equation 1 alone), torso (0.48 m shoulder-hip segment)")
     p.add_argument("--out", metavar="FILE", help="JSON Lines output, one object per image (default: stdout)")
     p.add_argument("--csv", metavar="FILE", help="CSV output, one row per person")
     p.add_argument("--annotate", metavar="DIR", help="write annotated images (Figure 1 style) here")
@@ -128,8 +125,14 @@ def _parse_size(text: str) -> tuple[int, int]:
 
 
 def run(args: argparse.Namespace) -> int:
+    return process_images(args, "estimate", scene=args.scene, plot_dir=args.annotate)
+
+
+def process_images(args: argparse.Namespace, prog: str, *, scene: bool, plot_dir: str | None) -> int:
+    """The image loop shared by ``estimate`` and ``scene``: every input gets its JSON Lines record
+    (with the error when it cannot be read), the others go on, and the exit status says if any failed."""
     from egodist.output.writers import CsvWriter, JsonlWriter
-    from egodist.pipeline import Estimator
+    from egodist.pipeline import METHODS, Estimator
     from egodist.sources.images import expand_paths
 
     try:
@@ -137,67 +140,78 @@ def run(args: argparse.Namespace) -> int:
         if args.keypoints and not args.paths and not args.image_size:
             raise CameraError("--keypoints without images needs --image-size WxH")
         size = _parse_size(args.image_size) if args.image_size else None
-        if getattr(args, "scene", False):
+        if scene:
             from egodist.cli.scene import check_scene_arguments
 
             check_scene_arguments(args, camera)
     except CameraError as exc:
-        print(f"egodist estimate: {exc}", file=sys.stderr)
+        print(f"egodist {prog}: {exc}", file=sys.stderr)
         return 2
     if not args.paths and not args.keypoints:
-        print("egodist estimate: give at least one image or folder (see --help)", file=sys.stderr)
+        print(f"egodist {prog}: give at least one image or folder (see --help)", file=sys.stderr)
         return 2
-
-    from egodist.pipeline import METHODS
-
     if args.method not in METHODS:
-        print(f"egodist estimate: unknown --method {args.method!r}; choose from {', '.join(sorted(METHODS))}",
+        print(f"egodist {prog}: unknown --method {args.method!r}; choose from {', '.join(sorted(METHODS))}",
               file=sys.stderr)
         return 2
+
     estimator = Estimator(camera, None, method=args.method, min_score=args.min_score)
     jobs = _jobs(args, expand_paths(args.paths))
     failures = 0
     out = JsonlWriter(args.out) if args.out else None
-    csv_out = CsvWriter(args.csv) if args.csv else None
+    csv_path = getattr(args, "csv", None)
+    csv_out = CsvWriter(csv_path) if csv_path else None
     try:
         from tqdm import tqdm
 
-        bar = tqdm(jobs, unit="img", disable=len(jobs) <= 3 or None, file=sys.stderr, desc="estimate")
-        for job in bar:
+        for job in tqdm(jobs, unit="img", disable=len(jobs) <= 3 or None, file=sys.stderr, desc=prog):
             result, image = _one(estimator, job, args, size)
-            if getattr(args, "scene", False) and not result.error:
+            if scene and not result.error:
                 from egodist.cli.scene import attach_scene
 
                 try:
-                    attach_scene(result, camera, args.camera_height, args.pitch, args.min_score, plot_dir=args.annotate)
+                    attach_scene(result, camera, args.camera_height, args.pitch, args.min_score, plot_dir=plot_dir)
                 except (CameraError, ValueError) as exc:
                     result.error = f"{result.path}: {exc}"
             if result.error:
                 failures += 1
-                print(f"egodist estimate: {result.error}", file=sys.stderr)
+                print(f"egodist {prog}: {result.error}", file=sys.stderr)
             if out:
                 out.write(result)
             else:
-                import json
-
                 print(json.dumps(result.to_dict(), allow_nan=False), flush=True)
             if csv_out:
                 csv_out.write(result)
-            if args.annotate and image is not None:
+            if args.annotate and image is not None and not result.error:
                 from egodist.output.annotate import annotate, write_image
 
                 stem = Path(result.path).stem if result.path else "image"
                 write_image(Path(args.annotate) / f"{stem}.png", annotate(image, result, args.min_score))
-            if not args.quiet:
-                _summary(result)
+            if not args.quiet and not result.error:
+                if scene:
+                    from egodist.cli.scene import scene_summary
+
+                    scene_summary(result)
+                else:
+                    _summary(result)
     finally:
         for w in (out, csv_out):
             if w:
                 w.close(ok=True)
     if failures:
-        print(f"egodist estimate: {failures} of {len(jobs)} inputs could not be processed", file=sys.stderr)
+        print(f"egodist {prog}: {failures} of {len(jobs)} inputs could not be processed", file=sys.stderr)
         return 1
     return 0
+
+
+def add_input_arguments(parser: argparse.ArgumentParser) -> None:
+    """Images and folders, or OpenPose keypoints instead of running a model."""
+    parser.add_argument("paths", nargs="*", metavar="PATH", help="image files and folders (recursive)")
+    parser.add_argument("--keypoints", metavar="DIR",
+                        help="read OpenPose JSON (<image stem>_keypoints.json, BODY_25 or COCO-18) instead of "
+                             "running a model")
+    parser.add_argument("--image-size", metavar="WxH",
+                        help="with --keypoints and no images: the size of the images the keypoints came from")
 
 
 def _jobs(args, image_paths) -> list[tuple[Path | None, Path | None]]:

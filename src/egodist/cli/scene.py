@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from egodist.camera import CameraError
-from egodist.cli.estimate import add_camera_arguments, add_pose_arguments, camera_from_args
+from egodist.cli.estimate import add_camera_arguments, add_input_arguments, add_pose_arguments
 
 EXAMPLES = """examples:
   egodist scene photo.jpg --hfov 60 --camera-height 1.2 --plot out/birdseye
@@ -51,13 +50,10 @@ def register(sub) -> argparse.ArgumentParser:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("paths", nargs="*", metavar="IMAGE", help="image files and folders (recursive)")
+    add_input_arguments(p)
     add_camera_arguments(p)
     add_pose_arguments(p)
     add_scene_arguments(p)
-    p.add_argument("--keypoints", metavar="DIR",
-                   help="read OpenPose JSON (<image stem>_keypoints.json) instead of running a model")
-    p.add_argument("--image-size", metavar="WxH", help="with --keypoints and no images: the images' size")
     p.add_argument("--out", metavar="FILE", help="JSON Lines output, one object per image (default: stdout)")
     p.add_argument("--plot", metavar="DIR", help="write a bird's-eye PNG per image here")
     p.add_argument("--annotate", metavar="DIR", help="write annotated images here")
@@ -67,59 +63,9 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from egodist.cli.estimate import _jobs, _one, _parse_size
-    from egodist.output.writers import JsonlWriter
-    from egodist.pipeline import Estimator
-    from egodist.sources.images import expand_paths
+    from egodist.cli.estimate import process_images
 
-    try:
-        camera = camera_from_args(args)
-        if args.keypoints and not args.paths and not args.image_size:
-            raise CameraError("--keypoints without images needs --image-size WxH")
-        size = _parse_size(args.image_size) if args.image_size else None
-        check_scene_arguments(args, camera)
-    except CameraError as exc:
-        print(f"egodist scene: {exc}", file=sys.stderr)
-        return 2
-    if not args.paths and not args.keypoints:
-        print("egodist scene: give at least one image or folder (see --help)", file=sys.stderr)
-        return 2
-
-    estimator = Estimator(camera, None, min_score=args.min_score)
-    jobs = _jobs(args, expand_paths(args.paths))
-    failures = 0
-    out = JsonlWriter(args.out) if args.out else None
-    try:
-        from tqdm import tqdm
-
-        for job in tqdm(jobs, unit="img", disable=len(jobs) <= 3 or None, file=sys.stderr, desc="scene"):
-            result, image = _one(estimator, job, args, size)
-            if not result.error:
-                try:
-                    attach_scene(result, camera, args.camera_height, args.pitch, args.min_score,
-                                 plot_dir=args.plot)
-                except (CameraError, ValueError) as exc:
-                    result.error = f"{result.path}: {exc}"
-            if result.error:
-                failures += 1
-                print(f"egodist scene: {result.error}", file=sys.stderr)
-            if out:
-                out.write(result)
-            else:
-                print(json.dumps(result.to_dict(), allow_nan=False), flush=True)
-            if args.annotate and image is not None and not result.error:
-                from egodist.output.annotate import annotate, write_image
-
-                write_image(Path(args.annotate) / f"{_stem(result)}.png", annotate(image, result, args.min_score))
-            if not args.quiet and not result.error:
-                _summary(result)
-    finally:
-        if out:
-            out.close(ok=True)
-    if failures:
-        print(f"egodist scene: {failures} of {len(jobs)} inputs could not be processed", file=sys.stderr)
-        return 1
-    return 0
+    return process_images(args, "scene", scene=True, plot_dir=args.plot)
 
 
 def attach_scene(result, camera, camera_height_m, pitch_deg, min_score=0.2, plot_dir=None):
@@ -140,7 +86,7 @@ def _stem(result) -> str:
     return Path(result.path).stem if result.path else "image"
 
 
-def _summary(result) -> None:
+def scene_summary(result) -> None:
     sc = result.extra.get("scene", {})
     parts = [f"#{p['id']} {p['distance_m']:.2f} m {p['zone']}" for p in sc.get("people", [])]
     groups = ["{" + ",".join(str(m) for m in g["members"]) + "}" for g in sc.get("groups", [])]

@@ -23,7 +23,7 @@ class _AtomicFile:
         """Publish the file (ok) or throw it away."""
         if self._fh is None:
             return
-        fh, self._fh = self._fh, None
+        self._fh = None
         if ok:
             self._cm.__exit__(None, None, None)
         else:
