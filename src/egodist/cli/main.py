@@ -9,6 +9,7 @@ import sys
 # Each module has register(subparsers) -> argparse.ArgumentParser whose defaults set func(args) -> int.
 COMMAND_MODULES = [
     "egodist.cli.estimate",
+    "egodist.cli.run",
 ]
 
 EPILOG = """examples:

@@ -1,0 +1,202 @@
+"""``egodist run``: tracked, smoothed per-person distances from a video, image folder, camera or stream."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+
+from egodist.camera import CameraError
+from egodist.cli.estimate import add_camera_arguments, add_pose_arguments, camera_from_args, make_backend
+
+EXAMPLES = """examples:
+  egodist run walk.mp4 --hfov 60 --out walk.jsonl --video-out walk_annotated.mp4
+      every frame of a video file; JSON Lines log and annotated video
+  egodist run walk.mp4 --fps 5 --out walk.jsonl
+      sample 5 frames per second of video time
+  egodist run frames/ --folder-fps 15 --camera xtion-pro --out frames.jsonl
+      an image folder (sorted) as a 15 fps stream; unreadable images are skipped and reported
+  egodist run 0 --hfov 70 --show
+      the first camera, live window (q or Esc to quit; Ctrl-C also ends cleanly)
+  egodist run rtsp://robot.local:8554/front --fx 525 --out live.jsonl --append
+      a network stream, reopened with backoff when it drops; the log continues across runs
+
+Each output line is one frame: the 'egodist estimate' record (raw per-frame values) plus frame,
+timestamp_s, track_ids, per person track_id and smoothed {depth_m, interval68_m, ...},
+lost_tracks, events and dropped. Live sources drop the oldest frames when the model falls behind
+(counted in 'dropped'); files are read whole. Ctrl-C or SIGTERM ends the run with every output
+complete (exit status 130). Tracking needs the 'track' extra (pip install 'egodist[track]').
+"""
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "run",
+        help="tracked, smoothed distances from a video, image folder, camera or stream",
+        description="Continuous per-person distances from a stream of frames, with track ids and smoothing.",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("source", metavar="SOURCE",
+                   help="video file, image folder, camera index (0, 1, ...) or stream URL (rtsp://, http://...)")
+    add_camera_arguments(p)
+    add_pose_arguments(p)
+    o = p.add_argument_group("outputs")
+    o.add_argument("--out", metavar="FILE", help="JSON Lines log, one object per frame, flushed per frame (default: stdout)")
+    o.add_argument("--append", action="store_true", help="append to --out instead of replacing it")
+    o.add_argument("--video-out", metavar="FILE.mp4", help="annotated video (mp4v), finalised on exit")
+    o.add_argument("--show", action="store_true", help="live window (needs a display)")
+    o.add_argument("--quiet", action="store_true", help="no progress bar or summary on stderr")
+    s = p.add_argument_group("source")
+    s.add_argument("--fps", type=float, metavar="F", help="files: sample F frames per second of media time (default: every frame)")
+    s.add_argument("--folder-fps", type=float, default=30.0, metavar="F", help="frame rate of an image folder (default 30)")
+    s.add_argument("--max-frames", type=int, metavar="N", help="stop after N frames")
+    s.add_argument("--queue", type=int, default=2, metavar="N", help="frames buffered between reader and model (default 2)")
+    s.add_argument("--open-timeout", type=float, default=10.0, metavar="S", help="streams: seconds to wait when opening (default 10)")
+    s.add_argument("--read-timeout", type=float, default=5.0, metavar="S", help="streams: seconds without a frame before reconnecting (default 5)")
+    s.add_argument("--give-up-after", type=float, default=60.0, metavar="S",
+                   help="live: stop when a lost stream is not back after S seconds (default 60; 0 = never)")
+    t = p.add_argument_group("tracking and smoothing")
+    t.add_argument("--no-track", action="store_true", help="no ids and no smoothing: raw per-frame values only")
+    t.add_argument("--lost-s", type=float, default=1.0, metavar="S", help="an unseen person keeps the id this long (default 1)")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from egodist.pipeline import Estimator
+    from egodist.pose.movenet import ModelError
+    from egodist.sources.video import SourceError, open_source
+    from egodist.stream.outputs import JsonlLog, LiveWindow, OutputError, VideoOut, draw_frame
+    from egodist.stream.process import StreamProcessor
+    from egodist.stream.runner import run_stream
+
+    err = lambda msg: print(f"egodist run: {msg}", file=sys.stderr)  # noqa: E731
+    try:
+        camera = camera_from_args(args)
+    except CameraError as exc:
+        err(exc)
+        return 2
+    if args.fps is not None and args.fps <= 0:
+        err("--fps must be positive")
+        return 2
+    try:
+        source = open_source(args.source, sample_fps=args.fps, folder_fps=args.folder_fps,
+                             open_timeout_s=args.open_timeout, read_timeout_s=args.read_timeout,
+                             give_up_s=args.give_up_after or None)
+    except SourceError as exc:
+        err(exc)
+        return 2
+    if source.live and args.fps:
+        err("--fps samples files; a live source is processed as fast as it can be (older frames dropped)")
+    tracker = None
+    if not args.no_track:
+        from egodist.stream.track import PersonTracker, TrackingUnavailable
+
+        try:
+            tracker = PersonTracker(frame_rate=getattr(source, "fps", None) or 30.0, lost_s=args.lost_s)
+        except TrackingUnavailable as exc:
+            err(f"{exc}; going on without ids or smoothing (use --no-track to silence this)")
+    try:
+        estimator = Estimator(camera, make_backend(args), min_score=args.min_score)
+    except (ModelError, ValueError) as exc:
+        err(exc)
+        _close(source)
+        return 2
+    processor = StreamProcessor(estimator, tracker)
+
+    log = video = window = None
+    try:
+        log = JsonlLog(args.out, append=args.append)
+        if args.video_out:
+            video = VideoOut(args.video_out, getattr(source, "fps", None) or args.folder_fps)
+        if args.show:
+            window = LiveWindow()
+    except OutputError as exc:
+        err(exc)
+        for o in (log, video, window):
+            if o is not None:
+                o.close()
+        _close(source)
+        return 2
+
+    def sink(fr):
+        log.write(fr.record())
+        if video is not None or window is not None:
+            img = draw_frame(fr, args.min_score)
+            if video is not None:
+                video.write(img)
+            if window is not None and not window.show(img):
+                return False
+        return True
+
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=getattr(source, "total", None), unit="frame", file=sys.stderr, desc="run",
+                   dynamic_ncols=True)
+
+    def progress(stats, fr):
+        bar.update(1)
+        if stats.frames % 10 == 1:
+            bar.set_postfix(people=len(fr.result.people), dropped=stats.dropped, refresh=False)
+
+    report = (lambda m: bar.write(m, file=sys.stderr)) if bar else (lambda m: print(m, file=sys.stderr))
+    stop = threading.Event()
+    restore = _install_stop_handlers(stop)
+    stats = None
+    try:
+        stats = run_stream(source, processor, [sink], stop=stop, queue_size=args.queue, report=report,
+                           max_frames=args.max_frames, progress=progress if bar else None)
+    except OutputError as exc:
+        err(exc)
+        return 1
+    finally:
+        restore()
+        if bar is not None:
+            bar.close()
+        for o in (log, video, window):
+            if o is not None:
+                o.close()
+    if not args.quiet:
+        # Files wait in the queue by design (backpressure), so their latency is the processing time.
+        which = "latency" if source.live else "service"
+        p50, p95 = stats.percentile_ms(50, which), stats.percentile_ms(95, which)
+        lat = f", latency p50 {p50:.0f} ms p95 {p95:.0f} ms" if p50 is not None else ""
+        err(f"{stats.frames} frames, {stats.people} person detections ({stats.with_distance} with a distance), "
+            f"{stats.dropped} dropped, {stats.events} source events, {stats.fps:.1f} fps{lat}"
+            + (" (interrupted)" if stats.interrupted else ""))
+        if args.video_out and video is not None and video.frames:
+            err(f"annotated video: {args.video_out} ({video.frames} frames)")
+    if stats.interrupted:
+        return 130
+    return 1 if stats.error else 0
+
+
+def _close(source) -> None:
+    close = getattr(source, "close", None)
+    if close:
+        close()
+
+
+def _install_stop_handlers(stop: threading.Event):
+    """First Ctrl-C / SIGTERM: finish the current frame and close outputs. Second Ctrl-C: interrupt now."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def handler(signum, _frame):
+        if stop.is_set() and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        stop.set()
+
+    for s in old:
+        signal.signal(s, handler)
+
+    def restore():
+        for s, h in old.items():
+            signal.signal(s, h)
+
+    return restore

@@ -1,0 +1,261 @@
+"""Frame sources for ``egodist run``: video files, image folders, cameras and network streams.
+
+A source is any iterable of ``Frame`` (other packages, e.g. an RGB-D reader, plug in by yielding
+``Frame`` objects); optional attributes ``name``, ``live`` (frames arrive in real time and may be
+dropped when processing falls behind), ``fps``, ``total`` (frame count if known) and ``close()``.
+Problems that do not end the source (a corrupt frame, a reconnect) travel as text in the next
+frame's ``events`` so they reach the output log in order; problems that do end it raise
+``SourceError`` whose message names the source and the problem.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from egodist.sources.images import IMAGE_SUFFIXES, ImageError, expand_paths, read_image
+
+# A file read that fails this many frames in a row (before the known end) ends the file.
+MAX_CONSECUTIVE_BAD_FRAMES = 25
+
+
+class SourceError(RuntimeError):
+    """A source that cannot be opened or read any more; ``str()`` names it and says why."""
+
+
+@dataclass
+class Frame:
+    """One image of a stream.
+
+    index: position in the source (0-based; gaps mean frames were skipped, sampled out or dropped).
+    timestamp_s: seconds since the source started (file: media time; live: arrival time).
+    image_bgr: uint8 BGR (OpenCV's convention).
+    name: a per-frame name where there is one (the file of an image folder).
+    events: what happened between the previous frame and this one (skipped frames, reconnects).
+    """
+
+    index: int
+    timestamp_s: float
+    image_bgr: np.ndarray
+    name: str | None = None
+    events: tuple[str, ...] = ()
+
+
+def _ms(seconds: float) -> int:
+    return max(1, int(seconds * 1000))
+
+
+class VideoFile:
+    """Every frame of a video file (or every frame nearest a --fps sampling grid)."""
+
+    live = False
+
+    def __init__(self, path: str | os.PathLike, sample_fps: float | None = None):
+        self.path = Path(path)
+        self.name = str(path)
+        if not self.path.exists():
+            raise SourceError(f"{self.path}: file not found")
+        if self.path.is_dir():
+            raise SourceError(f"{self.path}: is a folder (use it as an image folder source)")
+        self._cap = cv2.VideoCapture(str(self.path))
+        if not self._cap.isOpened():
+            raise SourceError(f"{self.path}: OpenCV cannot open it as a video (unknown container or codec, or corrupt)")
+        fps = self._cap.get(cv2.CAP_PROP_FPS)
+        self.fps = fps if fps and np.isfinite(fps) and 0 < fps < 1000 else 30.0
+        n = int(self._cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        self.frame_count = n if n > 0 else None
+        self.sample_fps = sample_fps
+        step = 1.0 if not sample_fps or sample_fps >= self.fps else self.fps / sample_fps
+        self._step = step
+        self.total = None if self.frame_count is None else int(np.ceil(self.frame_count / step))
+
+    def __iter__(self) -> Iterator[Frame]:
+        cap, events, bad, i, next_keep = self._cap, [], 0, 0, 0.0
+        while True:
+            if self.frame_count is not None and i >= self.frame_count:
+                return
+            keep = i + 1e-9 >= next_keep
+            if keep:
+                ok, img = cap.read()
+            else:
+                ok, img = cap.grab(), None  # sampled out: no decode to BGR
+            if not ok or (keep and img is None):
+                if self.frame_count is None or i >= self.frame_count - 1:
+                    return  # the end (a container may over-report its length by one)
+                bad += 1
+                events.append(f"{self.path}: frame {i} cannot be decoded; skipped")
+                if bad >= MAX_CONSECUTIVE_BAD_FRAMES:
+                    raise SourceError(f"{self.path}: {bad} frames in a row from frame {i - bad + 1} cannot be "
+                                      f"decoded; stopping (of {self.frame_count})")
+                i += 1
+                continue
+            bad = 0
+            if keep:
+                next_keep += self._step
+                yield Frame(i, i / self.fps, img, None, tuple(events))
+                events = []
+            i += 1
+
+    def close(self) -> None:
+        self._cap.release()
+
+
+class ImageFolder:
+    """Image files in sorted order as frames at a nominal rate; unreadable files are skipped and reported."""
+
+    live = False
+
+    def __init__(self, paths: Iterable[str | os.PathLike], fps: float = 30.0, sample_fps: float | None = None,
+                 name: str | None = None):
+        self.files = list(expand_paths(paths))
+        self.name = name or (str(self.files[0].parent) if self.files else "images")
+        if not self.files:
+            raise SourceError(f"{self.name}: no image files ({', '.join(sorted(IMAGE_SUFFIXES))})")
+        self.fps = fps
+        self._step = 1.0 if not sample_fps or sample_fps >= fps else fps / sample_fps
+        self.total = int(np.ceil(len(self.files) / self._step))
+
+    def __iter__(self) -> Iterator[Frame]:
+        events, next_keep = [], 0.0
+        for i, f in enumerate(self.files):
+            if i + 1e-9 < next_keep:
+                continue
+            next_keep += self._step
+            try:
+                img = read_image(f)
+            except ImageError as exc:
+                events.append(f"{exc}; skipped")
+                continue
+            yield Frame(i, i / self.fps, img, str(f), tuple(events))
+            events = []
+
+    def close(self) -> None:
+        pass
+
+
+CaptureFactory = Callable[[], "cv2.VideoCapture"]
+
+
+class LiveCapture:
+    """A camera (index) or a network stream (rtsp://, http://...): frames as they arrive.
+
+    The first open must succeed (else SourceError: wrong index, URL that does not answer). After
+    that a lost connection is reopened with exponential backoff (0.5 s doubling to
+    ``max_backoff_s``) for up to ``give_up_s`` seconds (None = forever); the gap is reported
+    in the next frame's events. ``stop()`` (another thread) ends the iteration promptly.
+    """
+
+    live = True
+    total = None
+
+    def __init__(self, spec: str | int, open_timeout_s: float = 10.0, read_timeout_s: float = 5.0,
+                 give_up_s: float | None = 60.0, max_backoff_s: float = 5.0):
+        self.spec = spec
+        self.name = f"camera {spec}" if isinstance(spec, int) else _redact(str(spec))
+        self.open_timeout_s, self.read_timeout_s = open_timeout_s, read_timeout_s
+        self.give_up_s, self.max_backoff_s = give_up_s, max_backoff_s
+        self.reconnects = 0
+        self._stopped = False
+        self._cap = self._open()
+        if self._cap is None:
+            raise SourceError(self._open_failure())
+        fps = self._cap.get(cv2.CAP_PROP_FPS)
+        self.fps = fps if fps and np.isfinite(fps) and 0 < fps < 1000 else None
+
+    def _open(self):
+        if isinstance(self.spec, int):
+            cap = cv2.VideoCapture(self.spec)
+        else:
+            params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, _ms(self.open_timeout_s),
+                      cv2.CAP_PROP_READ_TIMEOUT_MSEC, _ms(self.read_timeout_s)]
+            cap = cv2.VideoCapture(str(self.spec), cv2.CAP_FFMPEG, params)
+        if cap.isOpened():
+            return cap
+        cap.release()
+        return None
+
+    def _open_failure(self) -> str:
+        if isinstance(self.spec, int):
+            dev = f"/dev/video{self.spec}"
+            hint = "" if os.name != "posix" or Path(dev).exists() else f" ({dev} does not exist)"
+            return f"{self.name}: cannot open the camera{hint}; check the index (0 is the first camera)"
+        return (f"{self.name}: cannot open the stream within {self.open_timeout_s:g} s "
+                f"(no answer, wrong URL, or a format FFmpeg cannot read)")
+
+    def stop(self) -> None:
+        self._stopped = True
+
+    def __iter__(self) -> Iterator[Frame]:
+        t0 = time.monotonic()
+        i, events = 0, []
+        while not self._stopped:
+            ok, img = self._cap.read() if self._cap is not None else (False, None)
+            if ok and img is not None:
+                yield Frame(i, time.monotonic() - t0, img, None, tuple(events))
+                events = []
+                i += 1
+                continue
+            lost_at = time.monotonic()
+            if self._cap is not None:
+                self._cap.release()
+                self._cap = None
+            cap = self._reconnect(lost_at)
+            if cap is None:
+                if self._stopped:
+                    return
+                raise SourceError(f"{self.name}: connection lost and not back after {self.give_up_s:g} s; stopping")
+            self._cap = cap
+            self.reconnects += 1
+            events.append(f"{self.name}: connection lost for {time.monotonic() - lost_at:.1f} s; reopened")
+
+    def _reconnect(self, lost_at: float):
+        delay = 0.5
+        while not self._stopped:
+            if self.give_up_s is not None and time.monotonic() - lost_at > self.give_up_s:
+                return None
+            cap = self._open()
+            if cap is not None:
+                return cap
+            end = time.monotonic() + delay
+            while not self._stopped and time.monotonic() < end:
+                time.sleep(0.05)
+            delay = min(delay * 2, self.max_backoff_s)
+        return None
+
+    def close(self) -> None:
+        self._stopped = True
+        if self._cap is not None:
+            self._cap.release()
+            self._cap = None
+
+
+def _redact(url: str) -> str:
+    """A URL without its password, for messages and logs."""
+    return re.sub(r"//([^:/@]+):[^@/]*@", r"//\1:***@", url)
+
+
+VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".flv", ".ts", ".mjpeg", ".mjpg"}
+
+
+def open_source(spec: str | os.PathLike | int, *, sample_fps: float | None = None, folder_fps: float = 30.0,
+                open_timeout_s: float = 10.0, read_timeout_s: float = 5.0, give_up_s: float | None = 60.0):
+    """The source a command-line argument names: digits = camera index, scheme:// = stream URL,
+    folder or image file = image folder, anything else = video file."""
+    text = str(spec)
+    if isinstance(spec, int) or text.isdigit():
+        return LiveCapture(int(text), open_timeout_s, read_timeout_s, give_up_s)
+    if re.match(r"^[a-zA-Z][a-zA-Z0-9+.-]*://", text):
+        if text.startswith("file://"):
+            return VideoFile(text[7:], sample_fps)
+        return LiveCapture(text, open_timeout_s, read_timeout_s, give_up_s)
+    p = Path(text)
+    if p.is_dir() or p.suffix.lower() in IMAGE_SUFFIXES:
+        return ImageFolder([p], fps=folder_fps, sample_fps=sample_fps, name=text)
+    return VideoFile(p, sample_fps)

@@ -1,0 +1,1 @@
+"""Streams: frames in, tracked and smoothed per-person distances out (``egodist run``)."""

@@ -1,0 +1,113 @@
+"""One frame through pose -> distance -> tracking -> smoothing, and its JSON Lines record.
+
+The record is ``ImageResult.to_dict()`` (schema egodist.estimate/1, raw per-frame values untouched)
+plus: ``frame``, ``timestamp_s``, ``track_ids`` (per person, null when untracked), per person
+``track_id`` and ``smoothed`` {depth_m, depth_sd_m, interval68_m, interval95_m, rate_mps, updates,
+since_update_s}, ``lost_tracks`` (tracks not seen in this frame: predicted only, intervals
+widening), ``events`` (skipped frames, reconnects) and ``dropped`` (frames a live source dropped
+since the previous record because processing fell behind). See docs/stream.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from egodist.pipeline import Estimator
+from egodist.results import ImageResult, PersonDistance
+from egodist.sources.video import Frame
+from egodist.stream.smooth import DepthSmoother, Smoothed
+
+
+@dataclass
+class FrameResult:
+    """What one frame gave: the raw result, ids and smoothed states, and timings (s)."""
+
+    frame: Frame
+    result: ImageResult
+    track_ids: list[int | None]
+    smoothed: dict[int, Smoothed]
+    lost: list[int] = field(default_factory=list)
+    dropped: int = 0
+    pose_s: float = 0.0
+    total_s: float = 0.0
+
+    def record(self) -> dict:
+        rec = self.result.to_dict()
+        rec["frame"] = self.frame.index
+        rec["timestamp_s"] = round(self.frame.timestamp_s, 4)
+        rec["track_ids"] = self.track_ids
+        for pd, tid in zip(rec["people"], self.track_ids):
+            pd["track_id"] = tid
+            pd["smoothed"] = self.smoothed[tid].to_dict() if tid is not None and tid in self.smoothed else None
+        rec["lost_tracks"] = [{"track_id": tid, "smoothed": self.smoothed[tid].to_dict()} for tid in self.lost]
+        rec["events"] = list(self.frame.events)
+        rec["dropped"] = self.dropped
+        return rec
+
+    def display_people(self) -> list[PersonDistance]:
+        """People with the smoothed distance in place of the raw one (for drawing), coloured by track."""
+        out = []
+        for p, tid in zip(self.result.people, self.track_ids):
+            s = self.smoothed.get(tid) if tid is not None else None
+            if s is not None:
+                p = dataclasses.replace(p, index=tid, depth_m=s.depth_m, interval68_m=s.interval68_m,
+                                        interval95_m=s.interval95_m)
+            out.append(p)
+        return out
+
+
+class StreamProcessor:
+    """Stateful per-stream pipeline. ``tracker`` None = no ids and no smoothing (raw values only).
+
+    Args:
+        estimator: an Estimator (camera, pose backend, method).
+        tracker: a PersonTracker or None.
+        smoother: a DepthSmoother (default one is made when a tracker is given).
+    """
+
+    def __init__(self, estimator: Estimator, tracker=None, smoother: DepthSmoother | None = None):
+        self.estimator = estimator
+        self.tracker = tracker
+        self.smoother = smoother if smoother is not None else (DepthSmoother() if tracker is not None else None)
+
+    def process(self, frame: Frame, dropped: int = 0) -> FrameResult:
+        t0 = time.perf_counter()
+        img = frame.image_bgr
+        h, w = img.shape[:2]
+        poses = self.estimator.backend(img)
+        t1 = time.perf_counter()
+        result = self.estimator.estimate_poses(poses, w, h, frame.name)
+        result.backend = self.estimator.backend.name
+        fr = self.track(frame, result)
+        fr.dropped, fr.pose_s, fr.total_s = dropped, t1 - t0, time.perf_counter() - t0
+        return fr
+
+    def track(self, frame: Frame, result: ImageResult) -> FrameResult:
+        """Ids and smoothing for a result already computed (also used to replay recorded detections)."""
+        people = result.people
+        if self.tracker is None:
+            return FrameResult(frame, result, [None] * len(people), {})
+        ids = self.tracker.update([p.box for p in people], [p.score for p in people], frame.timestamp_s)
+        observed: dict[int, tuple[float, float | None] | None] = {}
+        for p, tid in zip(people, ids):
+            if tid is None:
+                continue
+            observed[tid] = (p.depth_m, p.depth_sd_m) if p.depth_m is not None else None
+        smoothed = self.smoother.step(frame.timestamp_s, observed, self.tracker.alive())
+        lost = sorted(t for t in smoothed if t not in observed)
+        return FrameResult(frame, result, ids, smoothed, lost)
+
+    @property
+    def state_size(self) -> dict[str, int]:
+        """Sizes of everything that grows with the stream (for memory checks)."""
+        return {"tracklets": self.tracker.size if self.tracker else 0,
+                "filters": len(self.smoother.filters) if self.smoother else 0}
+
+
+def error_result(frame: Frame, message: str) -> ImageResult:
+    h, w = frame.image_bgr.shape[:2] if isinstance(frame.image_bgr, np.ndarray) else (None, None)
+    return ImageResult(frame.name, w, h, error=message)

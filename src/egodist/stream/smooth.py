@@ -1,0 +1,167 @@
+"""Per-track depth smoothing: a 2-state Kalman filter (log-depth and its rate, constant velocity).
+
+Why log-depth: the cue's error is a scale factor (relative, log-normal; see
+pipeline.log_normal_intervals) and a person walking at constant speed changes log-depth
+smoothly at any distance. The filter is a handful of pure functions on a small immutable state.
+
+Why a floor: part of each detection's ``depth_sd_m`` is systematic for a person - the paper cue's
+body-size uncertainty (ear-torso length varies 10.4% between adults) is the same in every frame
+of that person and does not average out. Only the rest (keypoint noise) is measurement noise to
+the filter; the floor is added back to the reported interval. So intervals narrow towards the
+floor as frames accumulate, and widen again while a track is unseen (predict without update).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from egodist.pipeline import PAPER_RELATIVE_SD
+
+# White-noise acceleration of log-depth, (log units)^2 / s^3: a walker at 2 m changing speed by
+# ~1 m/s within a second changes d(log depth)/dt by ~0.5 /s.
+DEFAULT_ACCEL_SD = 0.5
+# Prior sd of the log-depth rate of a new track (1/s): 0.5 = 1 m/s at 2 m.
+DEFAULT_RATE_SD = 0.5
+# Smallest relative measurement noise, so a tiny reported sd cannot lock the filter.
+MIN_REL_NOISE = 0.01
+# An innovation beyond this many sd means the track now follows someone else: restart it.
+RESTART_SIGMA = 5.0
+
+
+@dataclass(frozen=True)
+class KF:
+    """State of one filter: x = (log depth, rate /s), P = [[p00, p01], [p01, p11]], at time t (s)."""
+
+    x0: float
+    x1: float
+    p00: float
+    p01: float
+    p11: float
+    t: float
+    updates: int = 1
+    last_update_t: float = 0.0
+
+
+def kf_init(z: float, r: float, t: float, rate_sd: float = DEFAULT_RATE_SD) -> KF:
+    """A filter started from one measurement z (log depth) with variance r."""
+    return KF(z, 0.0, r, 0.0, rate_sd * rate_sd, t, 1, t)
+
+
+def kf_predict(s: KF, t: float, accel_sd: float = DEFAULT_ACCEL_SD) -> KF:
+    """Advance to time t (constant velocity; continuous white-noise acceleration)."""
+    dt = t - s.t
+    if dt <= 0:
+        return s
+    q = accel_sd * accel_sd
+    p00 = s.p00 + 2 * dt * s.p01 + dt * dt * s.p11 + q * dt ** 3 / 3
+    p01 = s.p01 + dt * s.p11 + q * dt * dt / 2
+    p11 = s.p11 + q * dt
+    return KF(s.x0 + dt * s.x1, s.x1, p00, p01, p11, t, s.updates, s.last_update_t)
+
+
+def kf_innovation(s: KF, z: float, r: float) -> float:
+    """Measurement residual in sd units (for gating)."""
+    return (z - s.x0) / math.sqrt(s.p00 + r)
+
+
+def kf_update(s: KF, z: float, r: float) -> KF:
+    """Fold in a measurement z of log depth with variance r."""
+    sv = s.p00 + r
+    k0, k1 = s.p00 / sv, s.p01 / sv
+    y = z - s.x0
+    return KF(s.x0 + k0 * y, s.x1 + k1 * y, (1 - k0) * s.p00, (1 - k0) * s.p01, s.p11 - k1 * s.p01,
+              s.t, s.updates + 1, s.t)
+
+
+@dataclass
+class Smoothed:
+    """A track's filtered depth at one instant (all metres except the rate)."""
+
+    depth_m: float
+    depth_sd_m: float
+    interval68_m: tuple[float, float]
+    interval95_m: tuple[float, float]
+    rate_mps: float
+    updates: int
+    since_update_s: float
+    restarted: bool = False
+
+    def to_dict(self) -> dict:
+        r = lambda v, n=3: None if v is None else round(float(v), n)  # noqa: E731
+        return {"depth_m": r(self.depth_m), "depth_sd_m": r(self.depth_sd_m),
+                "interval68_m": [r(v) for v in self.interval68_m], "interval95_m": [r(v) for v in self.interval95_m],
+                "rate_mps": r(self.rate_mps), "updates": self.updates, "since_update_s": r(self.since_update_s),
+                **({"restarted": True} if self.restarted else {})}
+
+
+def summarize(s: KF, floor_log_var: float, now: float, restarted: bool = False) -> Smoothed:
+    sd = math.sqrt(s.p00 + floor_log_var)
+    d = math.exp(s.x0)
+    return Smoothed(d, d * math.expm1(sd), (d * math.exp(-sd), d * math.exp(sd)),
+                    (d * math.exp(-1.96 * sd), d * math.exp(1.96 * sd)), d * s.x1, s.updates,
+                    now - s.last_update_t, restarted)
+
+
+class DepthSmoother:
+    """One filter per track id.
+
+    Args:
+        systematic_rel_sd: the part of each relative sd that is constant per person (not averaged
+            out); default the paper cue's body-size sd. 0 treats all of depth_sd_m as noise.
+        accel_sd, rate_sd: the motion model (see module constants).
+        max_unseen_s: a track not updated for this long is forgotten (also when the tracker drops it).
+    """
+
+    def __init__(self, systematic_rel_sd: float = PAPER_RELATIVE_SD, accel_sd: float = DEFAULT_ACCEL_SD,
+                 rate_sd: float = DEFAULT_RATE_SD, max_unseen_s: float = 2.0):
+        self.floor_rel = systematic_rel_sd
+        self.floor_log_var = math.log1p(systematic_rel_sd) ** 2
+        self.accel_sd, self.rate_sd, self.max_unseen_s = accel_sd, rate_sd, max_unseen_s
+        self.filters: dict[int, KF] = {}
+        self.restarts = 0
+
+    def measurement(self, depth_m: float, depth_sd_m: float | None) -> tuple[float, float]:
+        """(z, r): log depth and the variance of its non-systematic part."""
+        rel = (depth_sd_m or 0.0) / depth_m
+        noise = math.sqrt(max(rel * rel - self.floor_rel * self.floor_rel, MIN_REL_NOISE ** 2))
+        return math.log(depth_m), math.log1p(noise) ** 2
+
+    def step(self, t: float, observed: dict[int, tuple[float, float | None] | None],
+             alive: set[int] | None = None) -> dict[int, Smoothed]:
+        """Advance every filter to time t and fold in this frame's measurements.
+
+        observed: track id -> (depth_m, depth_sd_m) for tracks seen with a distance, or None for
+            tracks seen without one (predicted only). Tracks absent here are predicted only.
+        alive: ids the tracker still keeps; others are forgotten (None = keep by max_unseen_s).
+        Returns the state of every live filter at t."""
+        out: dict[int, Smoothed] = {}
+        for tid in list(self.filters):
+            if (alive is not None and tid not in alive and tid not in observed) or \
+                    t - self.filters[tid].last_update_t > self.max_unseen_s:
+                del self.filters[tid]
+        for tid, obs in observed.items():
+            s = self.filters.get(tid)
+            restarted = False
+            if obs is not None and obs[0] is not None and obs[0] > 0 and math.isfinite(obs[0]):
+                z, r = self.measurement(*obs)
+                if s is None:
+                    s = kf_init(z, r, t, self.rate_sd)
+                else:
+                    s = kf_predict(s, t, self.accel_sd)
+                    if abs(kf_innovation(s, z, r)) > RESTART_SIGMA:
+                        s, restarted = kf_init(z, r, t, self.rate_sd), True
+                        self.restarts += 1
+                    else:
+                        s = kf_update(s, z, r)
+            elif s is not None:
+                s = kf_predict(s, t, self.accel_sd)
+            if s is not None:
+                self.filters[tid] = s
+                out[tid] = summarize(s, self.floor_log_var, t, restarted)
+        for tid, s in self.filters.items():
+            if tid not in out:
+                s = kf_predict(s, t, self.accel_sd)
+                self.filters[tid] = s
+                out[tid] = summarize(s, self.floor_log_var, t)
+        return out
