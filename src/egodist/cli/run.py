@@ -48,6 +48,8 @@ def register(sub) -> argparse.ArgumentParser:
     o.add_argument("--video-out", metavar="FILE.mp4", help="annotated video (mp4v), finalised on exit")
     o.add_argument("--show", action="store_true", help="live window (needs a display)")
     o.add_argument("--quiet", action="store_true", help="no progress bar or summary on stderr")
+    o.add_argument("--verbose", action="store_true", help="keep OpenCV's own log messages (hidden by default: "
+                   "egodist reports source problems itself)")
     s = p.add_argument_group("source")
     s.add_argument("--fps", type=float, metavar="F", help="files: sample F frames per second of media time (default: every frame)")
     s.add_argument("--folder-fps", type=float, default=30.0, metavar="F", help="frame rate of an image folder (default 30)")
@@ -73,6 +75,10 @@ def run(args: argparse.Namespace) -> int:
     from egodist.stream.runner import run_stream
 
     err = lambda msg: print(f"egodist run: {msg}", file=sys.stderr)  # noqa: E731
+    if not args.verbose:
+        import cv2
+
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
     try:
         camera = camera_from_args(args)
     except CameraError as exc:
@@ -110,7 +116,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         log = JsonlLog(args.out, append=args.append)
         if args.video_out:
-            video = VideoOut(args.video_out, getattr(source, "fps", None) or args.folder_fps)
+            rate = getattr(source, "fps", None) or 30.0  # a sampled file plays at the sampling rate
+            video = VideoOut(args.video_out, min(rate, args.fps) if args.fps and not source.live else rate)
         if args.show:
             window = LiveWindow()
     except OutputError as exc:

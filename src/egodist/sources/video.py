@@ -172,6 +172,7 @@ class LiveCapture:
     def _open(self):
         if isinstance(self.spec, int):
             cap = cv2.VideoCapture(self.spec)
+            cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)  # newest frame, not a driver-side backlog
         else:
             params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, _ms(self.open_timeout_s),
                       cv2.CAP_PROP_READ_TIMEOUT_MSEC, _ms(self.read_timeout_s)]

@@ -33,10 +33,10 @@ class JsonlLog:
         if self.path is None:
             self._fh = sys.stdout
         else:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            if append:
-                _cut_torn_line(self.path)
             try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                if append:
+                    _cut_torn_line(self.path)
                 self._fh = open(self.path, "a" if append else "w", encoding="utf-8")
             except OSError as exc:
                 raise OutputError(f"{self.path}: cannot write ({exc.strerror})") from None
@@ -77,9 +77,12 @@ class VideoOut:
     def write(self, image_bgr: np.ndarray) -> None:
         if self._vw is None:
             h, w = image_bgr.shape[:2]
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            fd, self._tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=self.path.suffix or ".mp4",
-                                             dir=self.path.parent)
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                fd, self._tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=self.path.suffix or ".mp4",
+                                                 dir=self.path.parent)
+            except OSError as exc:
+                raise OutputError(f"{self.path}: cannot write ({exc.strerror})") from None
             os.close(fd)
             self._vw = cv2.VideoWriter(self._tmp, cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
             if not self._vw.isOpened():

@@ -14,8 +14,6 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from egodist.pipeline import Estimator
 from egodist.results import ImageResult, PersonDistance
 from egodist.sources.video import Frame
@@ -107,7 +105,3 @@ class StreamProcessor:
         return {"tracklets": self.tracker.size if self.tracker else 0,
                 "filters": len(self.smoother.filters) if self.smoother else 0}
 
-
-def error_result(frame: Frame, message: str) -> ImageResult:
-    h, w = frame.image_bgr.shape[:2] if isinstance(frame.image_bgr, np.ndarray) else (None, None)
-    return ImageResult(frame.name, w, h, error=message)

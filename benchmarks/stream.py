@@ -1,0 +1,138 @@
+"""Speed of ``egodist run`` on a 640x480 video: end-to-end fps, per-frame latency, and the ratio of
+end-to-end time to bare pose inference on the same frames, in one run.
+
+The video is made from a real photo (skimage's astronaut; two people: one walking away, one
+coming closer and crossing) so it needs no data. End to end = the reader thread decoding the mp4,
+MoveNet, the ear-torso measurement, ByteTrack, the Kalman smoother and the JSON Lines log
+(flushed per frame); bare = MoveNet alone on the already-decoded frames.
+
+    PYTHONPATH=src python benchmarks/stream.py [--frames 300] [--sizes 384 256] [--video-out]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+from egodist.pipeline import Estimator  # noqa: E402
+from egodist.pose.movenet import MoveNet  # noqa: E402
+from egodist.sources.video import VideoFile  # noqa: E402
+from egodist.stream.outputs import JsonlLog, VideoOut, draw_frame  # noqa: E402
+from egodist.stream.process import StreamProcessor  # noqa: E402
+from egodist.stream.runner import run_stream  # noqa: E402
+from egodist.stream.track import PersonTracker  # noqa: E402
+
+
+def paste(canvas, img, s, x0):
+    r = cv2.resize(img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+    h, w = canvas.shape[:2]
+    rh, rw = r.shape[:2]
+    x0 = int(round(x0))
+    xa, xb, ya = max(0, x0), min(w, x0 + rw), max(0, h - rh)
+    if xb > xa:
+        canvas[ya:, xa:xb] = r[rh - (h - ya):, xa - x0:xb - x0]
+
+
+def make_video(path: Path, n: int) -> list[np.ndarray]:
+    import skimage.data
+
+    a = np.ascontiguousarray(skimage.data.astronaut()[:, :, ::-1])
+    t = np.linspace(0, 1, n)
+    frames = []
+    for u in t:
+        c = np.full((480, 640, 3), 90, np.uint8)
+        c[:, :, 1] = 100 + (np.arange(640) // 8 % 2 * 20).astype(np.uint8)  # some texture
+        paste(c, a, 1 / (1 / 0.8 + u * (1 / 0.25 - 1 / 0.8)), 20 + 200 * u)  # 0.8 -> 0.25: walks away
+        paste(c, a, 0.3 + 0.25 * u, 420 - 60 * u)  # comes closer
+        frames.append(c)
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 30, (640, 480))
+    for f in frames:
+        vw.write(f)
+    vw.release()
+    return frames
+
+
+def bare(backend, frames) -> tuple[float, float]:
+    """(seconds for all frames, share of frames with >= 1 person) of pose inference alone."""
+    found = 0
+    t = time.perf_counter()
+    for f in frames:
+        found += bool(backend(f))
+    return time.perf_counter() - t, found / len(frames)
+
+
+def end_to_end(backend, video: Path, out_dir: Path, video_out: bool):
+    proc = StreamProcessor(Estimator("xtion-pro", backend), PersonTracker(frame_rate=30))
+    log = JsonlLog(out_dir / "run.jsonl")
+    vid = VideoOut(out_dir / "run.mp4", 30) if video_out else None
+    dist = [0, 0]
+
+    def sink(fr):
+        log.write(fr.record())
+        n = sum(p.depth_m is not None for p in fr.result.people)
+        dist[0] += n
+        dist[1] += 2
+        if vid is not None:
+            vid.write(draw_frame(fr))
+
+    try:
+        stats = run_stream(VideoFile(video), proc, [sink], report=lambda m: None)
+    finally:
+        log.close()
+        if vid:
+            vid.close()
+    return stats, dist[0] / dist[1]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--frames", type=int, default=300)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[384, 256])
+    ap.add_argument("--video-out", action="store_true", help="also time with the annotated mp4 written")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="alternate bare and end-to-end runs this often and keep the fastest of each "
+                         "(the machine is shared: the minimum is the least disturbed figure)")
+    args = ap.parse_args()
+    print(f"# {platform.machine()} {platform.processor() or ''}, nproc {os.cpu_count()}, "
+          f"load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}, OpenCV {cv2.__version__}, "
+          f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        video = tmp / "bench.mp4"
+        frames = make_video(video, args.frames)
+        print(f"# video: {args.frames} frames 640x480 mp4v, two people (astronaut photo scaled 0.8->0.25 and 0.3->0.55)")
+        print("input  bare_ms/frame  e2e_fps  ratio  p50_ms  p95_ms  frames_with_person  people_with_distance  extra")
+        for size in args.sizes:
+            backend = MoveNet(input_size=size)
+            for f in frames[:10]:
+                backend(f)  # warm up
+            variants = [False, True] if args.video_out else [False]
+            for vo in variants:
+                runs_b, runs_e = [], []
+                for _ in range(args.repeat):
+                    runs_b.append(bare(backend, frames))
+                    runs_e.append(end_to_end(backend, video, tmp, vo))
+                    assert runs_e[-1][0].frames == len(frames), runs_e[-1][0].error
+                b_s, found = min(runs_b)
+                stats, with_d = min(runs_e, key=lambda r: r[0].wall_s)
+                print(f"{size:>5}  {1000 * b_s / len(frames):>13.1f}  {stats.fps:>7.1f}  {stats.wall_s / b_s:>5.3f}  "
+                      f"{stats.percentile_ms(50, 'service'):>6.1f}  {stats.percentile_ms(95, 'service'):>6.1f}  "
+                      f"{found:>18.2f}  {with_d:>20.2f}  {'+ annotated mp4' if vo else ''}")
+    print(f"# load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    print(f"# fastest of {args.repeat} alternating runs each")
+    print("# ratio = end-to-end wall time / bare pose inference time on the same frames (target <= 1.10);")
+    print("# p50/p95 = per-frame latency from the model taking the frame to its JSON line being flushed")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,38 @@
+"""Long runs keep flat state: tracks and filters of people who left are forgotten.
+
+Replays recorded detections (one real MoveNet pose of the astronaut, moved and scaled for people
+who come and go) through measurement -> tracking -> smoothing -> JSON record. The full hour
+(108000 frames) with tracemalloc/RSS figures is benchmarks/stream_memory.py."""
+
+import json
+
+import numpy as np
+import pytest
+
+import streamkit as kit
+from egodist.pipeline import Estimator
+from egodist.sources.video import Frame
+from egodist.stream.process import StreamProcessor
+
+pytest.importorskip("trackers", reason="tracking needs the 'track' extra")
+from egodist.stream.track import PersonTracker  # noqa: E402
+
+
+def test_state_stays_bounded_while_people_come_and_go():
+    from egodist.pose.movenet import MoveNet
+
+    pose = MoveNet()(kit.compose((640, 480), [(kit.astronaut_bgr(), 0.7, 64)]))[0]
+    proc = StreamProcessor(Estimator("xtion-pro", backend=None), PersonTracker(frame_rate=30, lost_s=1.0))
+    dummy = np.zeros((1, 1, 3), np.uint8)
+    sizes, ids = [], set()
+    n = 3000
+    for i, poses in enumerate(kit.visitors(pose, n, stay=150)):
+        result = proc.estimator.estimate_poses(poses, 640, 480)
+        fr = proc.track(Frame(i, i / 30, dummy), result)
+        json.dumps(fr.record())
+        ids.update(t for t in fr.track_ids if t is not None)
+        sizes.append((proc.state_size["tracklets"], proc.state_size["filters"]))
+    tracklets, filters = np.array(sizes).T
+    assert len(ids) >= 0.5 * n / 75  # visitors come every 75 frames and get new ids: real churn
+    assert tracklets.max() <= 8 and filters.max() <= 8  # ~2-3 people in view at once, plus recently lost
+    assert tracklets[-500:].max() <= tracklets[:500].max() + 2

@@ -1,0 +1,53 @@
+"""Stream outputs: the flushed JSON Lines log and the finalised mp4 (no model)."""
+
+import json
+
+import numpy as np
+import pytest
+
+import streamkit as kit
+from egodist.stream.outputs import JsonlLog, OutputError, VideoOut
+
+
+def test_log_is_readable_after_every_line_and_append_cuts_a_torn_line(tmp_path):
+    p = tmp_path / "run.jsonl"
+    log = JsonlLog(p)
+    log.write({"frame": 0})
+    assert json.loads(p.read_text()) == {"frame": 0}  # flushed before close
+    log.close()
+    with open(p, "a") as fh:
+        fh.write('{"frame": 1, "peo')  # a run killed mid-line
+    log = JsonlLog(p, append=True)
+    log.write({"frame": 1})
+    log.close()
+    assert [json.loads(line)["frame"] for line in p.read_text().splitlines()] == [0, 1]
+
+
+def test_video_out_is_published_whole_and_plays(tmp_path):
+    frames = kit.walk_frames(5, size=(320, 240))[0]
+    p = tmp_path / "sub" / "a.mp4"
+    v = VideoOut(p, fps=15)
+    for f in frames:
+        v.write(f)
+    assert not p.exists()  # not before it is finalised
+    v.close()
+    back = kit.read_video(p)
+    assert len(back) == 5 and back[0].shape == (240, 320, 3)
+    assert np.abs(back[2].astype(int) - frames[2]).mean() < 8
+    assert [f.name for f in p.parent.iterdir()] == ["a.mp4"]
+
+
+def test_video_out_that_cannot_be_written_says_so(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    v = VideoOut(blocker / "a.mp4", fps=30)
+    with pytest.raises(OutputError, match="a.mp4: cannot write"):
+        v.write(np.zeros((48, 64, 3), np.uint8))
+    v.close()
+
+
+def test_log_that_cannot_be_opened_names_the_file(tmp_path):
+    d = tmp_path / "a_dir"
+    d.mkdir()
+    with pytest.raises(OutputError, match="a_dir: cannot write"):
+        JsonlLog(d)
