@@ -24,6 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
+from egodist.camera import HfovCamera  # noqa: E402
 from egodist.pipeline import Estimator  # noqa: E402
 from egodist.pose.movenet import MoveNet  # noqa: E402
 from egodist.sources.video import VideoFile  # noqa: E402
@@ -94,11 +95,65 @@ def end_to_end(backend, video: Path, out_dir: Path, video_out: bool):
     return stats, dist[0] / dist[1]
 
 
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+
+
+def iou(a, b) -> float:
+    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return inter / union if union > 0 else 0.0
+
+
+def real_recall(sizes, data: Path = DATA) -> None:
+    """People found (and given a distance) in the real images of ../shared/data, each image scaled to a
+    640-pixel long side as a 640x480 stream camera would see it. KITTI: match by 2D IoU >= 0.3 with
+    the hand-drawn box; Human3.6M: one person per image."""
+    import csv
+
+    from egodist.sources.images import read_image
+
+    if not data.is_dir():
+        print("# real-image recall: ../shared/data not present, skipped")
+        return
+    cases = []  # (image, [gt boxes or None])
+    rows = list(csv.DictReader(open(data / "kitti-people" / "people.csv")))
+    for frame in sorted({r["frame"] for r in rows}):
+        boxes = [tuple(float(r[k]) for k in ("x1", "y1", "x2", "y2")) for r in rows if r["frame"] == frame]
+        cases.append((data / "kitti-people" / "image_2" / f"{frame}.png", boxes))
+    for r in csv.DictReader(open(data / "h36m" / "people.csv")):
+        cases.append((data / "h36m" / "images" / r["image"], [None]))
+    print(f"# real-image recall at 640-px long side: {sum(len(b) for _, b in cases)} people in {len(cases)} "
+          "images (kitti-people, h36m)")
+    for size in sizes:
+        est = Estimator(HfovCamera(60), MoveNet(input_size=size))  # any aspect ratio
+        found = with_d = total = 0
+        for path, boxes in cases:
+            img = read_image(path)
+            f = 640 / max(img.shape[:2])
+            img = cv2.resize(img, None, fx=f, fy=f, interpolation=cv2.INTER_AREA)
+            people = est.estimate(img).people
+            for gt in boxes:
+                total += 1
+                if gt is None:
+                    match = max(people, key=lambda p: p.score, default=None)
+                else:
+                    gt = tuple(v * f for v in gt)
+                    match = max(people, key=lambda p: iou(p.box, gt), default=None)
+                    match = match if match is not None and iou(match.box, gt) >= 0.3 else None
+                found += match is not None
+                with_d += match is not None and match.depth_m is not None
+        print(f"#   input {size}: found {found}/{total}, with a distance {with_d}/{total}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=300)
     ap.add_argument("--sizes", type=int, nargs="+", default=[384, 256])
     ap.add_argument("--video-out", action="store_true", help="also time with the annotated mp4 written")
+    ap.add_argument("--data", type=Path, default=DATA, help="the shared real data (default: ../shared/data)")
+    ap.add_argument("--no-recall", action="store_true", help="skip the real-image recall check")
     ap.add_argument("--repeat", type=int, default=3,
                     help="alternate bare and end-to-end runs this often and keep the fastest of each "
                          "(the machine is shared: the minimum is the least disturbed figure)")
@@ -111,7 +166,7 @@ def main() -> None:
         video = tmp / "bench.mp4"
         frames = make_video(video, args.frames)
         print(f"# video: {args.frames} frames 640x480 mp4v, two people (astronaut photo scaled 0.8->0.25 and 0.3->0.55)")
-        print("input  bare_ms/frame  e2e_fps  ratio  p50_ms  p95_ms  frames_with_person  people_with_distance  extra")
+        print("input  bare_ms/frame  e2e_fps  ratio  ratio_in_run  p50_ms  p95_ms  frames_with_person  people_with_distance  extra")
         for size in args.sizes:
             backend = MoveNet(input_size=size)
             for f in frames[:10]:
@@ -125,12 +180,15 @@ def main() -> None:
                     assert runs_e[-1][0].frames == len(frames), runs_e[-1][0].error
                 b_s, found = min(runs_b)
                 stats, with_d = min(runs_e, key=lambda r: r[0].wall_s)
-                print(f"{size:>5}  {1000 * b_s / len(frames):>13.1f}  {stats.fps:>7.1f}  {stats.wall_s / b_s:>5.3f}  "
+                print(f"{size:>5}  {1000 * b_s / len(frames):>13.1f}  {stats.fps:>7.1f}  {stats.wall_s / b_s:>5.3f}  {stats.wall_s / stats.pose_s:>12.3f}  "
                       f"{stats.percentile_ms(50, 'service'):>6.1f}  {stats.percentile_ms(95, 'service'):>6.1f}  "
                       f"{found:>18.2f}  {with_d:>20.2f}  {'+ annotated mp4' if vo else ''}")
+    if not args.no_recall:
+        real_recall(args.sizes, args.data)
     print(f"# load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     print(f"# fastest of {args.repeat} alternating runs each")
     print("# ratio = end-to-end wall time / bare pose inference time on the same frames (target <= 1.10);")
+    print("# ratio_in_run = end-to-end wall time / the pose model's own time inside that run (same load)")
     print("# p50/p95 = per-frame latency from the model taking the frame to its JSON line being flushed")
 
 

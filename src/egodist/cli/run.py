@@ -114,12 +114,12 @@ def run(args: argparse.Namespace) -> int:
 
     log = video = window = None
     try:
+        if args.show:  # before the log is opened (and an old one replaced)
+            window = LiveWindow()
         log = JsonlLog(args.out, append=args.append)
         if args.video_out:
             rate = getattr(source, "fps", None) or 30.0  # a sampled file plays at the sampling rate
             video = VideoOut(args.video_out, min(rate, args.fps) if args.fps and not source.live else rate)
-        if args.show:
-            window = LiveWindow()
     except OutputError as exc:
         err(exc)
         for o in (log, video, window):

@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 import re
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -138,9 +138,6 @@ class ImageFolder:
 
     def close(self) -> None:
         pass
-
-
-CaptureFactory = Callable[[], "cv2.VideoCapture"]
 
 
 class LiveCapture:
