@@ -14,7 +14,7 @@ import os
 import re
 import time
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -39,6 +39,8 @@ class Frame:
     image_bgr: uint8 BGR (OpenCV's convention).
     name: a per-frame name where there is one (the file of an image folder).
     events: what happened between the previous frame and this one (skipped frames, reconnects).
+    extra: anything a source wants to hand to the sinks with the frame (e.g. an RGB-D source's
+        aligned depth image); the pipeline passes it along untouched.
     """
 
     index: int
@@ -46,6 +48,7 @@ class Frame:
     image_bgr: np.ndarray
     name: str | None = None
     events: tuple[str, ...] = ()
+    extra: dict = field(default_factory=dict)
 
 
 def _ms(seconds: float) -> int:

@@ -42,8 +42,15 @@ class JsonlLog:
                 raise OutputError(f"{self.path}: cannot write ({exc.strerror})") from None
 
     def write(self, record: dict) -> None:
-        self._fh.write(json.dumps(record, ensure_ascii=False, allow_nan=False) + "\n")
-        self._fh.flush()
+        try:
+            self._fh.write(json.dumps(record, ensure_ascii=False, allow_nan=False) + "\n")
+            self._fh.flush()
+        except BrokenPipeError:
+            if self.path is not None:
+                raise
+            # stdout's reader went away (| head): stop quietly, as Python's docs advise
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            raise OutputError("stdout was closed by the reader; stopping") from None
 
     def close(self) -> None:
         if self.path is not None and not self._fh.closed:
@@ -153,7 +160,7 @@ def draw_frame(fr, min_score: float = 0.2) -> np.ndarray:
     for p, tid in zip(r.people, fr.track_ids):
         if tid is None or p.box is None:
             continue
-        org = (int(p.box[0]) + 4, int(p.box[3]) - 6)
+        org = (int(p.box[0]) + 4, int(p.box[1]) + int(20 * scale))  # inside the box's top edge
         _text(img, f"id {tid}", org, 0.6 * scale)
     _text(img, f"frame {fr.frame.index}  t={fr.frame.timestamp_s:.2f}s", (6, img.shape[0] - 8), 0.5 * scale)
     return img
