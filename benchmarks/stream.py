@@ -12,6 +12,7 @@ MoveNet, the ear-torso measurement, ByteTrack, the Kalman smoother and the JSON 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import sys
@@ -95,6 +96,33 @@ def end_to_end(backend, video: Path, out_dir: Path, video_out: bool):
     return stats, dist[0] / dist[1]
 
 
+class PacedCamera:
+    """The decoded frames delivered in real time at ``fps``, like a camera (live: drops allowed)."""
+
+    live = True
+
+    def __init__(self, frames, fps):
+        self.frames, self.fps, self.stopped = frames, fps, False
+
+    def __iter__(self):
+        from egodist.sources.video import Frame
+
+        t0 = time.monotonic()
+        for i, f in enumerate(self.frames):
+            if self.stopped:
+                return
+            time.sleep(max(0.0, t0 + i / self.fps - time.monotonic()))
+            yield Frame(i, time.monotonic() - t0, f)
+
+    def stop(self):
+        self.stopped = True
+
+
+def live(backend, frames, fps):
+    proc = StreamProcessor(Estimator("xtion-pro", backend), PersonTracker(frame_rate=fps))
+    return run_stream(PacedCamera(frames, fps), proc, [lambda fr: json.dumps(fr.record())], report=lambda m: None)
+
+
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 
 
@@ -153,6 +181,7 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[384, 256])
     ap.add_argument("--video-out", action="store_true", help="also time with the annotated mp4 written")
     ap.add_argument("--data", type=Path, default=DATA, help="the shared real data (default: ../shared/data)")
+    ap.add_argument("--live-fps", type=float, default=30.0, help="also feed the frames as a live camera at this rate (0 = skip)")
     ap.add_argument("--no-recall", action="store_true", help="skip the real-image recall check")
     ap.add_argument("--repeat", type=int, default=3,
                     help="alternate bare and end-to-end runs this often and keep the fastest of each "
@@ -183,6 +212,14 @@ def main() -> None:
                 print(f"{size:>5}  {1000 * b_s / len(frames):>13.1f}  {stats.fps:>7.1f}  {stats.wall_s / b_s:>5.3f}  {stats.wall_s / stats.pose_s:>12.3f}  "
                       f"{stats.percentile_ms(50, 'service'):>6.1f}  {stats.percentile_ms(95, 'service'):>6.1f}  "
                       f"{found:>18.2f}  {with_d:>20.2f}  {'+ annotated mp4' if vo else ''}")
+        if args.live_fps:
+            print(f"# live: the same frames delivered as a {args.live_fps:g} fps camera (drop-oldest queue of 2); "
+                  "latency from the frame's arrival to its JSON line")
+            print("input  processed_fps  dropped  latency_p50_ms  latency_p95_ms")
+            for size in args.sizes:
+                st = live(MoveNet(input_size=size), frames, args.live_fps)
+                print(f"{size:>5}  {st.fps:>13.1f}  {st.dropped / (st.frames + st.dropped):>7.1%}  "
+                      f"{st.percentile_ms(50):>14.1f}  {st.percentile_ms(95):>14.1f}")
     if not args.no_recall:
         real_recall(args.sizes, args.data)
     print(f"# load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")

@@ -116,7 +116,8 @@ def test_cli_bad_sources_give_a_clear_message(tmp_path, capsys):
     assert "camera 63" in capsys.readouterr().err
 
 
-def test_sigint_leaves_a_complete_log_and_a_playable_mp4(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_sigint_leaves_a_complete_log_and_a_playable_mp4(tmp_path, sig):
     frames, _ = kit.walk_frames(40, size=(320, 240))
     video = tmp_path / "long.mp4"
     kit.write_video(video, frames * 4, fps=30)  # 160 frames: far more than we let it process
@@ -129,7 +130,7 @@ def test_sigint_leaves_a_complete_log_and_a_playable_mp4(tmp_path):
         while time.monotonic() < deadline and (not out.exists() or out.read_text().count("\n") < 8):
             assert proc.poll() is None, proc.stderr.read()
             time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         rc = proc.wait(timeout=20)
     finally:
         if proc.poll() is None:

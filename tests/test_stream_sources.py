@@ -107,6 +107,19 @@ def test_mjpeg_over_http_reconnects_and_reports_the_gap(small_frames):
     assert got[0].image_bgr.shape == (240, 320, 3)
 
 
+def test_a_stream_that_does_not_come_back_ends_with_a_message_after_the_frames_it_gave(small_frames):
+    srv = MjpegServer(small_frames, fps=30).__enter__()
+    src = LiveCapture(srv.url, open_timeout_s=0.5, read_timeout_s=0.5, give_up_s=1.0)
+    got = []
+    with pytest.raises(SourceError, match=r"connection lost and not back after 1 s"):
+        for f in src:
+            got.append(f)
+            if len(got) == 3:
+                srv.__exit__()  # the camera is unplugged for good
+    src.close()
+    assert len(got) >= 3
+
+
 class FakeCamera:
     """A live source driven by the test: frames at a fixed rate, numbered."""
 
