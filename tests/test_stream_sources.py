@@ -50,6 +50,18 @@ def test_corrupt_frame_in_an_mjpg_avi_is_skipped_and_reported(tmp_path, small_fr
     assert frames[5].events and "frame 5" in frames[5].events[0] and str(p) in frames[5].events[0]
 
 
+def test_a_truncated_video_gives_its_frames_then_says_where_it_ends(tmp_path):
+    frames = kit.walk_frames(60, size=(160, 120))[0]
+    p = tmp_path / "cut.avi"
+    kit.write_video(p, frames, fourcc="MJPG")
+    p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])  # a copy cut half way; the header still says 60
+    got = []
+    with pytest.raises(SourceError, match=r"cut.avi: no frame decodes after frame \d+ of 60 .*truncated"):
+        for f in VideoFile(p):
+            got.append(f.index)
+    assert 10 < len(got) < 50 and got == list(range(len(got)))
+
+
 def test_image_folder_skips_a_corrupt_file_in_the_middle(tmp_path, small_frames):
     for i, f in enumerate(small_frames[:6]):
         cv2.imwrite(str(tmp_path / f"f{i:03d}.jpg"), f)

@@ -95,8 +95,8 @@ class VideoFile:
                 bad += 1
                 events.append(f"{self.path}: frame {i} cannot be decoded; skipped")
                 if bad >= MAX_CONSECUTIVE_BAD_FRAMES:
-                    raise SourceError(f"{self.path}: {bad} frames in a row from frame {i - bad + 1} cannot be "
-                                      f"decoded; stopping (of {self.frame_count})")
+                    raise SourceError(f"{self.path}: no frame decodes after frame {i - bad} of {self.frame_count} "
+                                      f"({bad} tried; truncated or corrupt); stopping")
                 i += 1
                 continue
             bad = 0
