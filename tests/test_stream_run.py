@@ -181,3 +181,15 @@ def test_show_without_a_display_says_so(tmp_path, monkeypatch, capsys):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["run", str(video), "--show", "--quiet", "--no-track"]) == 2
     assert "--show: no display" in capsys.readouterr().err
+
+
+def test_a_plugged_in_source_of_grey_frames_works(backend, tmp_path):
+    frames, _ = kit.walk_frames(4)
+    grey = [Frame(i, i / 10, cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), extra={"depth": None}) for i, f in enumerate(frames)]
+    proc = StreamProcessor(Estimator("xtion-pro", backend), PersonTracker(frame_rate=10))
+    got = []
+    from egodist.stream.outputs import draw_frame
+
+    stats = run_stream(grey, proc, [got.append, lambda fr: draw_frame(fr) is not None], report=lambda m: None)
+    assert stats.frames == 4 and all(len(fr.result.people) == 1 for fr in got)
+    assert got[0].frame.extra == {"depth": None} and got[0].frame.image_bgr.shape == (480, 640, 3)

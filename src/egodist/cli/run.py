@@ -143,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
         from tqdm import tqdm
 
         bar = tqdm(total=getattr(source, "total", None), unit="frame", file=sys.stderr, desc="run",
-                   dynamic_ncols=True)
+                   dynamic_ncols=True, disable=None)  # None: only on a terminal, not in a launcher's log
 
     def progress(stats, fr):
         bar.update(1)

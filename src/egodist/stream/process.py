@@ -14,8 +14,11 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from egodist.pipeline import Estimator
 from egodist.results import ImageResult, PersonDistance
+from egodist.sources.images import to_bgr8
 from egodist.sources.video import Frame
 from egodist.stream.smooth import DepthSmoother, Smoothed
 
@@ -75,6 +78,9 @@ class StreamProcessor:
     def process(self, frame: Frame, dropped: int = 0) -> FrameResult:
         t0 = time.perf_counter()
         img = frame.image_bgr
+        if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
+            img = to_bgr8(img)  # a plugged-in source's grey, 16-bit or BGRA frames
+            frame = dataclasses.replace(frame, image_bgr=img)
         h, w = img.shape[:2]
         poses = self.estimator.backend(img)
         t1 = time.perf_counter()
