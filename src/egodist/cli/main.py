@@ -16,6 +16,7 @@ COMMAND_MODULES = [
     "egodist.cli.report",
     "egodist.cli.models",
     "egodist.cli.scene",
+    "egodist.cli.run",
 ]
 
 EPILOG = """examples:
