@@ -11,8 +11,6 @@ when the most confident detection has one. Real data from ../shared/data (skippe
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import platform
 import statistics
 import sys
@@ -22,6 +20,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from egodist.datasets import box_iou
+from egodist.datasets.h36m import read_h36m
+from egodist.datasets.kitti import read_kitti
+from egodist.datasets.nuscenes import read_nuscenes
 from egodist.measure import measure_ear_torso
 from egodist.pose.movenet import MoveNet
 from egodist.sources.images import read_image
@@ -29,38 +31,15 @@ from egodist.sources.images import read_image
 DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
-def iou(a, b) -> float:
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
-
-
 def ground_truth(data: Path):
-    """(set, image path, [gt boxes] or None for single-person)."""
+    """(set, image path, [gt boxes] or None for single-person), from egodist's dataset readers."""
     items = []
-    kp = data / "kitti-people"
-    if (kp / "people.csv").exists():
-        boxes: dict[str, list] = {}
-        for row in csv.DictReader(open(kp / "people.csv")):
-            boxes.setdefault(row["frame"], []).append(tuple(float(row[k]) for k in ("x1", "y1", "x2", "y2")))
-        for frame, bs in sorted(boxes.items()):
-            items.append(("kitti", kp / "image_2" / f"{frame}.png", bs))
-    h = data / "h36m"
-    if (h / "people.csv").exists():
-        for row in csv.DictReader(open(h / "people.csv")):
-            items.append(("h36m", h / "images" / row["image"], None))
-    ns = data / "nuscenes"
-    if (ns / "tests_sample_annotations.json").exists():
-        doc = json.loads((ns / "tests_sample_annotations.json").read_text())
-        for im in doc["images"]:
-            if not im.get("image_shipped"):
-                continue
-            bs = [(a["bbox_xywh"][0], a["bbox_xywh"][1], a["bbox_xywh"][0] + a["bbox_xywh"][2],
-                   a["bbox_xywh"][1] + a["bbox_xywh"][3]) for a in im["annotations"]
-                  if a["category"].startswith("pedestrian")]
-            items.append(("nuscenes", ns / "images" / Path(im["file_name"]).name, bs))
+    for name, reader in (("kitti", read_kitti), ("h36m", read_h36m), ("nuscenes", read_nuscenes)):
+        folder = data / {"kitti": "kitti-people", "h36m": "h36m", "nuscenes": "nuscenes"}[name]
+        if not folder.is_dir():
+            continue
+        for frame in reader(folder):
+            items.append((name, frame.image_path, None if frame.single_person else [p.box for p in frame.people]))
     return items
 
 
@@ -90,7 +69,7 @@ def main(argv=None) -> int:
                 found[name][1] += 1
                 continue
             for box in gt:
-                found[name][0] += any(iou(box, p.box) >= 0.3 for p in poses)
+                found[name][0] += any(box_iou(box, p.box) >= 0.3 for p in poses)
                 found[name][1] += 1
         for _ in range(3):
             model(vga)

@@ -126,32 +126,21 @@ def live(backend, frames, fps):
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 
 
-def iou(a, b) -> float:
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
-
-
 def real_recall(sizes, data: Path = DATA) -> None:
     """People found (and given a distance) in the real images of ../shared/data, each image scaled to a
     640-pixel long side as a 640x480 stream camera would see it. KITTI: match by 2D IoU >= 0.3 with
     the hand-drawn box; Human3.6M: one person per image."""
-    import csv
-
+    from egodist.datasets import box_iou as iou
+    from egodist.datasets.h36m import read_h36m
+    from egodist.datasets.kitti import read_kitti
     from egodist.sources.images import read_image
 
     if not data.is_dir():
         print("# real-image recall: ../shared/data not present, skipped")
         return
-    cases = []  # (image, [gt boxes or None])
-    rows = list(csv.DictReader(open(data / "kitti-people" / "people.csv")))
-    for frame in sorted({r["frame"] for r in rows}):
-        boxes = [tuple(float(r[k]) for k in ("x1", "y1", "x2", "y2")) for r in rows if r["frame"] == frame]
-        cases.append((data / "kitti-people" / "image_2" / f"{frame}.png", boxes))
-    for r in csv.DictReader(open(data / "h36m" / "people.csv")):
-        cases.append((data / "h36m" / "images" / r["image"], [None]))
+    cases = []  # (image, [gt boxes, or None for the one person of a single-person frame])
+    for frame in read_kitti(data / "kitti-people") + read_h36m(data / "h36m"):
+        cases.append((frame.image_path, [None] if frame.single_person else [p.box for p in frame.people]))
     print(f"# real-image recall at 640-px long side: {sum(len(b) for _, b in cases)} people in {len(cases)} "
           "images (kitti-people, h36m)")
     for size in sizes:

@@ -130,11 +130,14 @@ class ImageResult:
         return rows
 
 
-def _r(v, nd: int = 2):
-    """Round numbers (and tuples of them) for output; None and non-finite stay None."""
+def rounded(v, nd: int = 2):
+    """Round numbers (and tuples of them) for output; None and non-finite become None."""
     if v is None:
         return None
     if isinstance(v, (tuple, list)):
-        return [_r(x, nd) for x in v]
+        return [rounded(x, nd) for x in v]
     v = float(v)
     return round(v, nd) if math.isfinite(v) else None
+
+
+_r = rounded

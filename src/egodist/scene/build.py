@@ -17,7 +17,7 @@ import numpy as np
 
 from egodist.camera import CameraModel, resolve_camera
 from egodist.frames import camera_to_floor
-from egodist.results import ImageResult, PersonDistance
+from egodist.results import ImageResult, PersonDistance, rounded
 from egodist.scene import groups as G
 from egodist.scene.orientation import estimate_orientation
 from egodist.scene.proxemics import hall_zone, pairwise_distances
@@ -209,9 +209,4 @@ def build_scene(
 
 
 def _r(v, nd: int = 3):
-    if v is None:
-        return None
-    if isinstance(v, (tuple, list)):
-        return [_r(x, nd) for x in v]
-    v = float(v)
-    return round(v, nd) if math.isfinite(v) else None
+    return rounded(v, nd)
