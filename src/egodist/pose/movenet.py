@@ -8,9 +8,11 @@ Nothing is ever downloaded.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.metadata
 import os
+import sys
 import zipfile
 from pathlib import Path
 
@@ -120,7 +122,8 @@ class MoveNet:
         ih, iw, scale = self._input_shape(h, w)
         if self._shape != (ih, iw):
             self._interp.resize_tensor_input(self._in_index, [1, ih, iw, 3])
-            self._interp.allocate_tensors()
+            with _quiet_native_stderr():
+                self._interp.allocate_tensors()
             self._shape = (ih, iw)
         rh, rw = min(ih, round(h * scale)), min(iw, round(w * scale))
         resized = cv2.resize(image_bgr, (rw, rh), interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
@@ -131,6 +134,29 @@ class MoveNet:
         raw = self._interp.get_tensor(self._out_index)[0]
         return decode_multipose(raw, ih / (rh / h) if rh else 1, iw / (rw / w) if rw else 1, (w, h),
                                 self.min_person_score)
+
+
+@contextlib.contextmanager
+def _quiet_native_stderr():
+    """Silence LiteRT's native "INFO: Created TensorFlow Lite XNNPACK delegate" line, printed to
+    file descriptor 2 at every allocation (errors still raise in Python). EGODIST_VERBOSE=1 keeps it."""
+    if os.environ.get("EGODIST_VERBOSE"):
+        yield
+        return
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield
+        return
+    sys.stderr.flush()
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
 
 
 def decode_multipose(raw: np.ndarray, sy: float, sx: float, size: tuple[int, int], min_person_score: float):
