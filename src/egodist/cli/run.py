@@ -21,6 +21,9 @@ EXAMPLES = """examples:
       the first camera, live window (q or Esc to quit; Ctrl-C also ends cleanly)
   egodist run rtsp://robot.local:8554/front --fx 525 --out live.jsonl --append
       a network stream, reopened with backoff when it drops; the log continues across runs
+  egodist run corridor.bag --camera xtion-pro --out corridor.jsonl
+      an RGB-D recording (or realsense, openni2): each person also gets sensor_depth_m, the depth
+      image's reading at the torso point (pixel and 5x5 patch), beside the RGB estimate
 
 Each output line is one frame: the 'egodist estimate' record (raw per-frame values) plus frame,
 timestamp_s, track_ids, per person track_id and smoothed {depth_m, interval68_m, ...},
@@ -39,7 +42,9 @@ def register(sub) -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("source", metavar="SOURCE",
-                   help="video file, image folder, camera index (0, 1, ...) or stream URL (rtsp://, http://...)")
+                   help="video file, image folder, camera index (0, 1, ...), stream URL (rtsp://, http://...), or an "
+                        "RGB-D source of 'egodist collect' (ROS bag, TUM RGB-D or color/+depth/ folder, realsense, "
+                        "openni2): then the depth sensor's reading at each torso point is logged beside the estimate")
     add_camera_arguments(p)
     add_pose_arguments(p)
     o = p.add_argument_group("outputs")
@@ -105,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
         except TrackingUnavailable as exc:
             err(f"{exc}; going on without ids or smoothing (use --no-track to silence this)")
     try:
-        estimator = Estimator(camera, make_backend(args), min_score=args.min_score)
+        estimator = Estimator(camera, make_backend(args), method=args.method, min_score=args.min_score)
     except (ModelError, ValueError) as exc:
         err(exc)
         _close(source)

@@ -248,7 +248,9 @@ VIDEO_SUFFIXES = {".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpe
 def open_source(spec: str | os.PathLike | int, *, sample_fps: float | None = None, folder_fps: float = 30.0,
                 open_timeout_s: float = 10.0, read_timeout_s: float = 5.0, give_up_s: float | None = 60.0):
     """The source a command-line argument names: digits = camera index, scheme:// = stream URL,
-    folder or image file = image folder, anything else = video file."""
+    an RGB-D recording or device (ROS bag, TUM RGB-D or colour+depth folder, realsense, openni2) =
+    its colour frames with the depth alongside, other folder or image file = image folder,
+    anything else = video file."""
     text = str(spec)
     if isinstance(spec, int) or text.isdigit():
         return LiveCapture(int(text), open_timeout_s, read_timeout_s, give_up_s)
@@ -256,6 +258,10 @@ def open_source(spec: str | os.PathLike | int, *, sample_fps: float | None = Non
         if text.startswith("file://"):
             return VideoFile(text[7:], sample_fps)
         return LiveCapture(text, open_timeout_s, read_timeout_s, give_up_s)
+    from egodist.sources.rgbd import RGBDStream, is_rgbd_spec
+
+    if is_rgbd_spec(text):
+        return RGBDStream(text, sample_fps=sample_fps)
     p = Path(text)
     if p.is_dir() or p.suffix.lower() in IMAGE_SUFFIXES:
         return ImageFolder([p], fps=folder_fps, sample_fps=sample_fps, name=text)

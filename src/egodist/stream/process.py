@@ -3,7 +3,8 @@
 The record is ``ImageResult.to_dict()`` (schema egodist.estimate/1, raw per-frame values untouched)
 plus: ``frame``, ``timestamp_s``, ``track_ids`` (per person, null when untracked), per person
 ``track_id`` and ``smoothed`` {depth_m, depth_sd_m, interval68_m, interval95_m, rate_mps, updates,
-since_update_s}, ``lost_tracks`` (tracks not seen in this frame: predicted only, intervals
+since_update_s}, ``sensor_depth_m`` {pixel, patch} (RGB-D sources: the depth image at the torso point),
+``lost_tracks`` (tracks not seen in this frame: predicted only, intervals
 widening), ``events`` (skipped frames, reconnects) and ``dropped`` (frames a live source dropped
 since the previous record because processing fell behind). See docs/stream.md.
 """
@@ -17,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from egodist.pipeline import Estimator
-from egodist.results import ImageResult, PersonDistance
+from egodist.results import ImageResult, PersonDistance, rounded
 from egodist.sources.images import to_bgr8
 from egodist.sources.video import Frame
 from egodist.stream.smooth import DepthSmoother, Smoothed
@@ -44,6 +45,13 @@ class FrameResult:
         for pd, tid in zip(rec["people"], self.track_ids):
             pd["track_id"] = tid
             pd["smoothed"] = self.smoothed[tid].to_dict() if tid is not None and tid in self.smoothed else None
+        depth = self.frame.extra.get("depth_m")
+        if depth is not None:  # an RGB-D source: the sensor's reading at each torso point, beside the estimate
+            from egodist.collect.frames import depth_at
+
+            for pd, p in zip(rec["people"], self.result.people):
+                pixel, patch = depth_at(depth, *p.torso_xy) if p.torso_xy else (None, None)
+                pd["sensor_depth_m"] = {"pixel": rounded(pixel, 3), "patch": rounded(patch, 3)}
         rec["lost_tracks"] = [{"track_id": tid, "smoothed": self.smoothed[tid].to_dict()} for tid in self.lost]
         rec["events"] = list(self.frame.events)
         rec["dropped"] = self.dropped

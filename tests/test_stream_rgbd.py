@@ -1,0 +1,82 @@
+"""``egodist run`` on the RGB-D recordings of ``egodist collect``: the colour frames are streamed and
+the depth sensor's reading at each torso point is logged beside the RGB estimate."""
+
+import json
+
+import numpy as np
+import pytest
+from rgbd_recordings import (
+    DEPTH,
+    depth_image,
+    expected_patch,
+    png,
+    to_u16,
+    write_bag,
+    write_color_depth_dirs,
+    write_tum,
+)
+
+from egodist.cli.main import main
+from egodist.measure import measure_ear_torso
+from egodist.sources.rgbd import RGBDStream, is_rgbd_spec
+from egodist.sources.video import ImageFolder, open_source
+
+
+@pytest.fixture(scope="module")
+def photo(astronaut_bgr, movenet):
+    m = measure_ear_torso(movenet(astronaut_bgr)[0])
+    return {"bgr": astronaut_bgr, "png": png(astronaut_bgr), "torso": m.value.torso_xy}
+
+
+def log_of(path):
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+def check_sensor_depth(records, n):
+    assert [r["frame"] for r in records] == list(range(n))
+    for r in records:
+        (p,) = r["people"]
+        assert p["sensor_depth_m"]["pixel"] == pytest.approx(DEPTH, abs=1e-3)
+        assert p["sensor_depth_m"]["patch"] == pytest.approx(expected_patch(DEPTH), abs=1e-3)
+        assert p["depth_m"] is not None  # the RGB estimate stays beside it
+
+
+def test_colour_depth_folder(tmp_path, photo):
+    d = to_u16(depth_image(photo["bgr"].shape, photo["torso"]), 1000)
+    root = write_color_depth_dirs(tmp_path / "rec", photo["png"], [d] * 3, ["000001", "000002", "000003"])
+    assert is_rgbd_spec(str(root))
+    assert isinstance(open_source(str(root)), RGBDStream)
+    out = tmp_path / "run.jsonl"
+    assert main(["run", str(root), "--fx", "500", "--out", str(out), "--quiet"]) == 0
+    check_sensor_depth(log_of(out), 3)
+
+
+def test_tum_layout_and_timestamps(tmp_path, photo):
+    d = to_u16(depth_image(photo["bgr"].shape, photo["torso"]), 5000)
+    root = write_tum(tmp_path / "tum", photo["png"], [d] * 4)
+    out = tmp_path / "run.jsonl"
+    assert main(["run", str(root), "--fx", "500", "--method", "paper", "--out", str(out), "--quiet"]) == 0
+    recs = log_of(out)
+    check_sensor_depth(recs, 4)
+    assert {p["method"] for r in recs for p in r["people"]} == {"paper"}
+    assert np.allclose(np.diff([r["timestamp_s"] for r in recs]), 0.5, atol=1e-3)  # source time, from its start
+
+
+def test_ros1_bag_with_a_bad_message(tmp_path, photo):
+    pytest.importorskip("rosbags")
+    d = to_u16(depth_image(photo["bgr"].shape, photo["torso"]), 1000)
+    bag = write_bag(tmp_path / "corridor.bag", True, [(100 + 0.5 * i, photo["bgr"], None, d, "16UC1") for i in range(4)],
+                    bad_depth_at=2)
+    out = tmp_path / "run.jsonl"
+    assert main(["run", str(bag), "--fx", "500", "--out", str(out), "--quiet"]) == 0
+    recs = log_of(out)
+    assert len(recs) == 3  # the frame whose depth does not decode is skipped and reported
+    assert any("skipped" in e for r in recs for e in r["events"])
+    for r in recs:
+        assert r["people"][0]["sensor_depth_m"]["pixel"] == pytest.approx(DEPTH, abs=1e-3)
+
+
+def test_plain_image_folder_is_not_rgbd(tmp_path, photo):
+    (tmp_path / "a.png").write_bytes(photo["png"])
+    assert not is_rgbd_spec(str(tmp_path))
+    assert isinstance(open_source(str(tmp_path)), ImageFolder)
