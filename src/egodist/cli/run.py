@@ -9,6 +9,7 @@ import threading
 
 from egodist.camera import CameraError
 from egodist.cli.estimate import add_camera_arguments, add_pose_arguments, camera_from_args, make_backend
+from egodist.cli.scene import add_scene_arguments, check_scene_arguments
 
 EXAMPLES = """examples:
   egodist run walk.mp4 --hfov 60 --out walk.jsonl --video-out walk_annotated.mp4
@@ -64,6 +65,10 @@ def register(sub) -> argparse.ArgumentParser:
     s.add_argument("--read-timeout", type=float, default=5.0, metavar="S", help="streams: seconds without a frame before reconnecting (default 5)")
     s.add_argument("--give-up-after", type=float, default=60.0, metavar="S",
                    help="live: stop when a lost stream is not back after S seconds (default 60; 0 = never)")
+    p.add_argument("--scene", action="store_true",
+                   help="add the social scene of every frame (floor positions, orientations, zones, F-formations, "
+                        "from the smoothed distances, people by track id) under 'scene' in the log")
+    add_scene_arguments(p)
     t = p.add_argument_group("tracking and smoothing")
     t.add_argument("--no-track", action="store_true", help="no ids and no smoothing: raw per-frame values only")
     t.add_argument("--lost-s", type=float, default=1.0, metavar="S", help="an unseen person keeps the id this long (default 1)")
@@ -86,6 +91,8 @@ def run(args: argparse.Namespace) -> int:
         cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
     try:
         camera = camera_from_args(args)
+        if args.scene:
+            check_scene_arguments(args, camera)
     except CameraError as exc:
         err(exc)
         return 2
@@ -134,6 +141,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
 
     def sink(fr):
+        if args.scene:
+            attach_stream_scene(fr, estimator, args.camera_height, args.pitch, args.min_score)
         log.write(fr.record())
         if video is not None or window is not None:
             img = draw_frame(fr, args.min_score)
@@ -212,3 +221,16 @@ def _install_stop_handlers(stop: threading.Event):
             signal.signal(s, h)
 
     return restore
+
+
+def attach_stream_scene(fr, estimator, camera_height_m, pitch_deg, min_score) -> None:
+    """The frame's scene from the smoothed distances, people named by track id (a person not yet
+    tracked, on their first frame, gets the negative id -1 - index), into ``result.extra``."""
+    from egodist.scene import scene_from_people
+
+    res = fr.result
+    people = fr.display_people()
+    ids = [tid if tid is not None else -1 - p.index for p, tid in zip(res.people, fr.track_ids)]
+    cam = estimator.camera_for(res.width, res.height)
+    res.extra["scene"] = scene_from_people(people, cam, camera_height_m=camera_height_m, pitch_deg=pitch_deg,
+                                           ids=ids, min_score=min_score).to_dict()

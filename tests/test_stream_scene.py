@@ -1,0 +1,44 @@
+"""``egodist run --scene``: the social scene of every frame, people named by their track ids."""
+
+import json
+
+import streamkit as kit
+
+from egodist.cli.main import main
+
+
+def test_run_scene_uses_track_ids_and_smoothed_distances(tmp_path):
+    n = 12
+    a = kit.astronaut_bgr()
+    frames = [kit.compose((640, 480), [(a, 0.45, 20 + 2 * i), (a, 0.45, 340 - 2 * i)]) for i in range(n)]
+    video = tmp_path / "two.mp4"
+    kit.write_video(video, frames, fps=10)
+    out = tmp_path / "two.jsonl"
+    assert main(["run", str(video), "--hfov", "60", "--scene", "--camera-height", "1.2", "--out", str(out),
+                 "--quiet"]) == 0
+    recs = [json.loads(line) for line in out.read_text().splitlines()]
+    assert len(recs) == n
+    for r in recs[2:]:  # tracks are confirmed from their second frame
+        scene = r["scene"]
+        placed = {p["id"] for p in scene["people"]}
+        assert placed == set(r["track_ids"]) and None not in r["track_ids"]
+        by_id = {p["track_id"]: p for p in r["people"]}
+        for sp in scene["people"]:
+            # floor distance from the smoothed depth (the floor origin is below the camera)
+            assert abs(sp["distance_m"] - by_id[sp["id"]]["smoothed"]["depth_m"]) < 0.3 * sp["distance_m"]
+        assert len(scene["pairs"]) == 1
+
+
+def test_run_scene_needs_intrinsics(tmp_path):
+    video = tmp_path / "v.mp4"
+    kit.write_video(video, [kit.compose((640, 480), [(kit.astronaut_bgr(), 0.45, 100)])] * 2, fps=10)
+    assert main(["run", str(video), "--profile", str(_profile_without_fx(tmp_path)), "--scene", "--quiet",
+                 "--out", str(tmp_path / "o.jsonl")]) == 2
+
+
+def _profile_without_fx(tmp_path):
+    from egodist.camera import CameraModel
+
+    path = tmp_path / "nofx.json"
+    CameraModel(k=100.0, image_size=(640, 480)).save(path)
+    return path
