@@ -86,8 +86,8 @@ def noisy_positions(frames, rel_sd: float, rng: np.random.Generator):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", default=os.environ.get("EGODIST_SHARED_DATA", str(ROOT.parent / "shared" / "data")),
-                    help="folder with an fformation/ subfolder (default $EGODIST_SHARED_DATA, else ../shared/data)")
+    ap.add_argument("--data", default=os.environ.get("EGODIST_DATA", str(ROOT.parent / "shared" / "data")),
+                    help="folder with an fformation/ subfolder (default $EGODIST_DATA, else ../shared/data)")
     ap.add_argument("--out", default=str(ROOT / "out" / "bench-groups"), help="output folder")
     ap.add_argument("--units-per-metre", type=float, default=100.0, help="annotation units per metre (cm: 100)")
     ap.add_argument("--repeats", type=int, default=5, help="noise repeats per level (default 5)")

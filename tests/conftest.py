@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import csv
+import os
 import sys
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import pytest
 from egodist.calibration.samples import COLUMNS
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED_DATA = REPO.parent / "shared" / "data"
+SHARED_DATA = Path(os.environ.get("EGODIST_DATA") or REPO.parent / "shared" / "data")  # as the benchmarks
 sys.path.insert(0, str(Path(__file__).parent))  # tests/skeletons.py, tests/rgbd_recordings.py
 
 

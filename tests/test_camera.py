@@ -112,3 +112,18 @@ def test_written_files_get_normal_permissions(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ('{"k": 102.9, "image_sise": [640, 480]}', r"unknown field 'image_sise' \(did you mean 'image_size'\?\)"),
+        ('{"k": 102.9, "alignement": {"scale": 0.96}}', r"did you mean 'alignment'"),
+        ('{"k": 102.9, "alignment": {"scael": 0.96}}', r"alignment: unknown field 'scael'"),
+    ],
+)
+def test_misspelt_profile_fields_are_refused(tmp_path, text, match):
+    path = tmp_path / "typo.json"
+    path.write_text(text)
+    with pytest.raises(CameraError, match=match):
+        CameraModel.load(path)

@@ -130,3 +130,22 @@ def test_output_is_whole_or_absent(inputs, tmp_path):
 def test_help_has_examples():
     r = egodist("estimate", "--help")
     assert r.returncode == 0 and "examples:" in r.stdout and "--keypoints" in r.stdout
+
+
+def test_empty_folder_and_bad_numbers_are_usage_errors(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    r = egodist("estimate", empty, "--hfov", 60, "--out", tmp_path / "e.jsonl")
+    assert r.returncode == 2 and f"{empty}: no image files" in r.stderr
+    assert not (tmp_path / "e.jsonl").exists()
+    for args, message in ((["--input-size", "300"], "multiple of 32"), (["--min-score", "5"], "between 0 and 1"),
+                          (["--tile-px", "10"], "smaller than 96"), (["--model", tmp_path / "no.tflite"], "cannot read model")):
+        r = egodist("estimate", "x.png", *args)
+        assert r.returncode == 2 and message in r.stderr, (args, r.stderr)
+        assert "Traceback" not in r.stderr
+
+
+def test_a_closed_pipe_ends_quietly(inputs):
+    cmd = f"'{sys.executable}' -m egodist estimate '{inputs / 'astronaut.jpg'}' '{inputs / 'rgba.png'}' --hfov 50 --quiet | head -c 10"
+    r = subprocess.run(cmd, shell=True, capture_output=True, text=True, timeout=300)
+    assert r.stdout == '{"schema":' and "Traceback" not in r.stderr

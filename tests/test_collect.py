@@ -179,6 +179,7 @@ def test_colour_and_depth_of_different_sizes_stop_the_run(tmp_path, photo, moven
     src = write_color_depth_dirs(tmp_path / "unaligned", photo["png"], [small], ["000001"])
     with pytest.raises(SourceError, match="512x512 but depth is 256x256.*not aligned"):
         run_collect(open_source(str(src), fps=30), tmp_path / "s.csv", movenet, interval=0)
+    assert not (tmp_path / "s.csv").exists()  # a refused source leaves no header-only file
 
 
 def test_existing_output_needs_resume_and_a_full_disk_is_reported(tmp_path, photo, capsys):

@@ -2,12 +2,18 @@
 
 import socket
 
+import cv2
 import numpy as np
 import pytest
 
 import egodist.pipeline as pipeline
 from egodist.camera import CameraModel
-from egodist.pose.movenet import MOVENET_SHA256, ModelError, MoveNet, bundled_model_bytes
+from egodist.pose.movenet import (
+    MOVENET_SHA256,
+    ModelError,
+    MoveNet,
+    bundled_model_bytes,
+)
 
 
 def test_bundled_model_is_the_pinned_file():
@@ -91,3 +97,24 @@ def test_top_level_estimate_api(astronaut_bgr):
     assert isinstance(result, egodist.ImageResult)
     assert any(isinstance(p, egodist.PersonDistance) and p.depth_m for p in result.people)
     assert result.to_dict()["schema"] == "egodist.estimate/1"
+
+
+def test_one_person_reported_twice_is_kept_once(movenet, astronaut_bgr):
+    # MoveNet sometimes emits the same person twice: the same face keypoints to the pixel, another
+    # box and other limbs. Two real people side by side share no keypoint and are both kept.
+    from dataclasses import replace
+
+    from egodist.pose.base import drop_duplicates
+
+    (real,) = [p for p in movenet(astronaut_bgr) if p.score == max(q.score for q in movenet(astronaut_bgr))]
+    twin_kp = real.keypoints.copy()
+    twin_kp[7:] += np.linspace(3, 50, 10)[:, None]  # arms and legs elsewhere, head identical
+    twin = replace(real, keypoints=twin_kp, box=(real.box[0] + 25, real.box[1] + 40, real.box[2], real.box[3] + 40),
+                   score=real.score * 0.9)
+    assert drop_duplicates([twin, real]) == [real]
+
+    canvas = np.full((480, 960, 3), 90, np.uint8)
+    small = cv2.resize(astronaut_bgr, (400, 400))
+    canvas[80:, 20:420] = small
+    canvas[80:, 520:920] = small
+    assert len(movenet(canvas)) == 2

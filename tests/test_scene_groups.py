@@ -14,7 +14,7 @@ from egodist.scene.groups import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = Path(os.environ.get("EGODIST_SHARED_DATA", ROOT.parent / "shared" / "data"))
+DATA = Path(os.environ.get("EGODIST_DATA", ROOT.parent / "shared" / "data"))
 FFORMATION = DATA / "fformation"
 needs_data = pytest.mark.skipif(not (FFORMATION / "CoffeeBreak").is_dir(), reason=f"{FFORMATION} not present")
 

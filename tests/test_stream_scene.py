@@ -42,3 +42,10 @@ def _profile_without_fx(tmp_path):
     path = tmp_path / "nofx.json"
     CameraModel(k=100.0, image_size=(640, 480)).save(path)
     return path
+
+
+def test_a_camera_for_another_aspect_ratio_is_a_clear_error(tmp_path, capsys):
+    video = tmp_path / "wide.mp4"
+    kit.write_video(video, [kit.compose((1280, 720), [(kit.astronaut_bgr(), 0.45, 100)])] * 2, fps=10)
+    assert main(["run", str(video), "--camera", "xtion-pro", "--quiet", "--out", str(tmp_path / "o.jsonl")]) == 2
+    assert "wide.mp4: camera 'xtion-pro' holds for 640x480 images" in capsys.readouterr().err

@@ -151,7 +151,8 @@ class CameraModel:
         if abs(sx - sy) > 0.02 * sx:
             raise CameraError(
                 f"camera '{self.name}' holds for {w0}x{h0} images; a {width}x{height} image has another "
-                "aspect ratio (cropped?), so k cannot be scaled: give --fx/--hfov for this image size"
+                "aspect ratio (cropped?), so k cannot be scaled: use a camera for this image size "
+                "(--fx/--hfov, or CameraModel.from_intrinsics/HfovCamera in Python)"
             )
         opt = lambda v, s: None if v is None else v * s  # noqa: E731
         return replace(
@@ -217,6 +218,11 @@ class CameraModel:
             raise CameraError(f"{origin}: a camera profile is a JSON object")
         if "k" not in data:
             raise CameraError(f"{origin}: camera profile has no 'k'")
+        # A misspelt optional field would silently change the distances (an unscaled k, a lost
+        # alignment): refuse it and name the field.
+        _check_fields(data, PROFILE_FIELDS, origin)
+        if isinstance(data.get("alignment"), dict):
+            _check_fields(data["alignment"], ("scale", "offset"), f"{origin}: alignment")
         try:
             size = data.get("image_size")
             al = data.get("alignment") or {}
@@ -255,6 +261,19 @@ class CameraModel:
 
     def save(self, path: str | os.PathLike) -> None:
         atomic_write_text(path, json.dumps(self.to_dict(), indent=2) + "\n")
+
+
+PROFILE_FIELDS = ("schema", "k", "a", "b", "image_size", "fx", "fy", "cx", "cy", "alignment", "name", "source")
+
+
+def _check_fields(data: dict, known, origin: str) -> None:
+    import difflib
+
+    for key in data:
+        if key not in known:
+            near = difflib.get_close_matches(str(key), known, n=1)
+            hint = f" (did you mean '{near[0]}'?)" if near else f"; known fields: {', '.join(known)}"
+            raise CameraError(f"{origin}: unknown field '{key}'{hint}")
 
 
 def _check_positive(name: str, value: Any) -> None:

@@ -58,18 +58,49 @@ def add_pose_arguments(parser: argparse.ArgumentParser) -> None:
                         "and 'egodist models export-yolo' once)")
     g.add_argument("--model", metavar="PATH",
                    help="your own model file: MoveNet MultiPose .tflite, or the YOLO .onnx with --backend yolo")
-    g.add_argument("--input-size", type=int, default=None, metavar="PX",
+    g.add_argument("--input-size", type=_input_size, default=None, metavar="PX",
                    help="long side of the model input, a multiple of 32 (default 384 MoveNet, 640 YOLO)")
     g.add_argument("--tiles", choices=("auto", "on", "off"), default="auto",
                    help="run the model on overlapping 384 px tiles too, for small people (auto: when the image's "
                         "long side is >= 3 tiles; default)")
-    g.add_argument("--tile-px", type=int, default=384, metavar="PX",
+    g.add_argument("--tile-px", type=_tile_px, default=384, metavar="PX",
                    help="tile side in image pixels (default 384); smaller tiles zoom in on smaller people, at more cost")
-    g.add_argument("--min-score", type=float, default=0.2, metavar="S",
+    g.add_argument("--min-score", type=_unit_interval, default=0.2, metavar="S",
                    help="keypoint confidence needed to use a point (default 0.2)")
     g.add_argument("--method", default="fused", metavar="NAME",
                    help="distance method: fused (every body segment, with intervals; default), paper (the ear-torso "
                         "cue of Equation 1 alone), torso (0.48 m shoulder-hip segment)")
+
+
+def _input_size(text: str) -> int:
+    v = _int(text)
+    if v < 64 or v % 32:
+        raise argparse.ArgumentTypeError(f"must be a multiple of 32 and at least 64, got {text}")
+    return v
+
+
+def _tile_px(text: str) -> int:
+    v = _int(text)
+    if v < 96:
+        raise argparse.ArgumentTypeError(f"tiles smaller than 96 px find nobody and cost a lot, got {text}")
+    return v
+
+
+def _unit_interval(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"a confidence between 0 and 1, got {text}")
+    return v
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
 
 
 def make_backend(args: argparse.Namespace):
@@ -155,9 +186,30 @@ def process_images(args: argparse.Namespace, prog: str, *, scene: bool, plot_dir
               file=sys.stderr)
         return 2
 
-    estimator = Estimator(camera, None, method=args.method, min_score=args.min_score)
+    from egodist.pose.movenet import ModelError
+
+    try:  # load the model before any output is opened: a model that cannot load is a usage error
+        backend = None if args.keypoints else make_backend(args)
+    except (ModelError, ValueError) as exc:
+        print(f"egodist {prog}: {exc}", file=sys.stderr)
+        return 2
+    estimator = Estimator(camera, backend, method=args.method, min_score=args.min_score)
+    if args.keypoints and not Path(args.keypoints).is_dir():
+        print(f"egodist {prog}: {args.keypoints}: keypoint folder not found", file=sys.stderr)
+        return 2
     jobs = _jobs(args, expand_paths(args.paths))
     failures = 0
+    from egodist.sources.images import IMAGE_SUFFIXES
+
+    for raw in args.paths:  # a folder with no images is named, not passed over in silence
+        if Path(raw).is_dir() and not any(expand_paths([raw])):
+            print(f"egodist {prog}: {raw}: no image files ({', '.join(sorted(IMAGE_SUFFIXES))})", file=sys.stderr)
+            failures += 1
+    inputs = len(jobs) + failures
+    if not jobs:
+        if args.keypoints and not args.paths:
+            print(f"egodist {prog}: {args.keypoints}: no OpenPose files (*_keypoints.json)", file=sys.stderr)
+        return 2
     out = JsonlWriter(args.out) if args.out else None
     csv_path = getattr(args, "csv", None)
     csv_out = CsvWriter(csv_path) if csv_path else None
@@ -199,7 +251,7 @@ def process_images(args: argparse.Namespace, prog: str, *, scene: bool, plot_dir
             if w:
                 w.close(ok=True)
     if failures:
-        print(f"egodist {prog}: {failures} of {len(jobs)} inputs could not be processed", file=sys.stderr)
+        print(f"egodist {prog}: {failures} of {inputs} inputs could not be processed", file=sys.stderr)
         return 1
     return 0
 
@@ -229,7 +281,6 @@ def _jobs(args, image_paths) -> list[tuple[Path | None, Path | None]]:
 def _one(estimator, job, args, size):
     """(ImageResult, BGR image or None); errors are carried in the result, never raised."""
     from egodist.pose.openpose import OpenPoseError, read_openpose_json
-    from egodist.pose.movenet import ModelError
     from egodist.results import ImageResult
     from egodist.sources.images import ImageError, read_image
 
@@ -247,16 +298,13 @@ def _one(estimator, job, args, size):
             result = estimator.estimate_poses(poses, w, h, name)
             result.backend = "openpose-json"
         else:
-            if estimator._backend is None:
-                estimator._backend = make_backend(args)
             result = estimator.estimate(image)
             result.path = name
         return result, image
     except (ImageError, OpenPoseError, CameraError) as exc:
         msg = str(exc) if name in str(exc) else f"{name}: {exc}"
-        return ImageResult(name, None, None, error=msg), None
-    except ModelError as exc:
-        raise SystemExit(f"egodist estimate: {exc}") from None
+        # width and height stay null only for an image that could not be read
+        return ImageResult(name, w if image is not None else None, h if image is not None else None, error=msg), None
 
 
 def _summary(result) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import threading
@@ -89,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
         import cv2
 
         cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+        os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # FFmpeg's own lines (read when a capture opens)
     try:
         camera = camera_from_args(args)
         if args.scene:
@@ -174,6 +176,9 @@ def run(args: argparse.Namespace) -> int:
     except OutputError as exc:
         err(exc)
         return 1
+    except CameraError as exc:  # e.g. a profile for 640x480 on a 16:9 video: known at the first frame
+        err(f"{source.name}: {exc}")
+        return 2
     finally:
         restore()
         if bar is not None:

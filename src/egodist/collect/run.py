@@ -277,12 +277,14 @@ def collect(source, out: str | os.PathLike, backend, opts: CollectOptions, *, pr
             opts.snapshots.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise OutputError(f"{opts.snapshots}: cannot make the snapshot folder ({exc.strerror})") from None
+    fresh = not out.exists() or out.stat().st_size == 0
     try:
         writer = SampleWriter(out)
     except OSError as exc:
         raise _output_error(out, exc, stats) from None
 
-    bar = tqdm(total=source.total, unit="frame", desc="collect", file=sys.stderr, disable=not progress,
+    # disable=None: the bar only on a terminal, not in a launcher's log
+    bar = tqdm(total=source.total, unit="frame", desc="collect", file=sys.stderr, disable=None if progress else True,
                dynamic_ncols=True, leave=True)
 
     def say(msg: str) -> None:
@@ -344,6 +346,8 @@ def collect(source, out: str | os.PathLike, backend, opts: CollectOptions, *, pr
         except OSError as exc:
             if ok:
                 raise _output_error(out, exc, stats) from None
+        if fresh and not stats.rows and sys.exc_info()[0] is SourceError:
+            out.unlink(missing_ok=True)  # a refused source leaves no header-only file behind
     return stats
 
 

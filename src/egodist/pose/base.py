@@ -98,3 +98,26 @@ def box_from_keypoints(keypoints: np.ndarray, scores: np.ndarray, min_score: flo
         return None
     x, y = keypoints[ok, 0], keypoints[ok, 1]
     return (float(x.min()), float(y.min()), float(x.max()), float(y.max()))
+
+
+def same_person(a: Pose, b: Pose, *, min_score: float = 0.2, min_shared: int = 3, tol_frac: float = 0.01) -> bool:
+    """True when two detections are one person: they share at least ``min_shared`` visible keypoints
+    of the same part at (nearly) the same pixel. A multi-person model sometimes emits the same
+    person twice with different boxes; two real people never share several keypoints exactly."""
+    both = (a.scores >= min_score) & (b.scores >= min_score)
+    both &= np.isfinite(a.keypoints).all(axis=1) & np.isfinite(b.keypoints).all(axis=1)
+    if both.sum() < min_shared:
+        return False
+    box = a.box or box_from_keypoints(a.keypoints, a.scores) or (0, 0, 0, 0)
+    tol = max(2.0, tol_frac * float(np.hypot(box[2] - box[0], box[3] - box[1])))
+    d = np.linalg.norm(a.keypoints[both] - b.keypoints[both], axis=1)
+    return int((d <= tol).sum()) >= min_shared
+
+
+def drop_duplicates(poses: list[Pose], **kwargs) -> list[Pose]:
+    """Keep the more confident of every pair of detections that are ``same_person``."""
+    kept: list[Pose] = []
+    for p in sorted(poses, key=lambda p: p.score, reverse=True):
+        if not any(same_person(q, p, **kwargs) for q in kept):
+            kept.append(p)
+    return kept
