@@ -149,3 +149,24 @@ def test_a_closed_pipe_ends_quietly(inputs):
     cmd = f"'{sys.executable}' -m egodist estimate '{inputs / 'astronaut.jpg'}' '{inputs / 'rgba.png'}' --hfov 50 --quiet | head -c 10"
     r = subprocess.run(cmd, shell=True, capture_output=True, text=True, timeout=300)
     assert r.stdout == '{"schema":' and "Traceback" not in r.stderr
+
+
+def test_a_fitted_profile_drives_estimate(tmp_path, inputs):
+    # egodist fit on samples drawn from the physics -> profile -> egodist estimate --profile: the
+    # paper's method then gives exactly d = k / D_et with the fitted k, on an image of the profile's size.
+    from egodist.calibration import synthetic
+
+    samples = tmp_path / "corridor.csv"
+    synthetic.write(samples, synthetic.corridor(n=400, k=120.0, seed=5))
+    profile = tmp_path / "cam.json"
+    r = egodist("fit", samples, "--out", profile)
+    assert r.returncode == 0, r.stderr
+    k = json.loads(profile.read_text())["k"]
+    assert k == pytest.approx(120.0, rel=0.01)
+    vga = np.full((480, 640, 3), 128, np.uint8)
+    vga[:, 64:576] = cv2.resize(cv2.imread(str(inputs / "astronaut.jpg")), (512, 480))
+    cv2.imwrite(str(tmp_path / "vga.png"), vga)
+    r = egodist("estimate", tmp_path / "vga.png", "--profile", profile, "--method", "paper", "--quiet")
+    assert r.returncode == 0, r.stderr
+    (p,) = [p for p in json.loads(r.stdout)["people"] if p["depth_m"]]
+    assert p["depth_m"] == pytest.approx(k / p["d_et_px"], rel=2e-3)
