@@ -55,7 +55,7 @@ def test_scene_command_from_keypoints(tmp_path, capsys):
     assert [g["members"] for g in sc["groups"]] == [[0, 1]]
     assert [p["zone"] for p in sc["people"]] == ["social", "social", "public"]
     assert sc["people"][2]["group"] == -1
-    assert (plots / "frame1_keypoints_scene.png").read_bytes()[:4] == b"\x89PNG"
+    assert (plots / "frame1_scene.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_scene_command_needs_intrinsics_and_valid_height(tmp_path, capsys):

@@ -48,6 +48,24 @@ class Alignment:
     def apply(self, depth: Any) -> Any:
         return self.scale * depth + self.offset
 
+    @property
+    def identity(self) -> bool:
+        return self.scale == 1.0 and self.offset == 0.0
+
+    def apply_to_estimate(self, fields: dict) -> dict:
+        """Map a depth estimate's ``depth_m``, ``depth_sd_m`` and intervals (PersonDistance fields).
+
+        The map is increasing, so each interval maps end to end and the SD scales with it."""
+        if "depth_m" not in fields or self.identity:
+            return fields
+        out = dict(fields)
+        out["depth_m"] = self.apply(fields["depth_m"])
+        out["depth_sd_m"] = fields["depth_sd_m"] * self.scale
+        for key in ("interval68_m", "interval95_m"):
+            lo, hi = fields[key]
+            out[key] = (self.apply(lo), self.apply(hi))
+        return out
+
 
 @dataclass(frozen=True)
 class CameraModel:
@@ -167,14 +185,14 @@ class CameraModel:
         )
 
     # --- Equation (1) -----------------------------------------------------------------------
-    def depth(self, d_et_px: Any) -> Any:
-        """Depth in metres (aligned to true distance when the profile has an alignment).
-
-        NaN where D_et <= a (the equation has no positive solution there)."""
+    def depth(self, d_et_px: Any, *, aligned: bool = True) -> Any:
+        """Depth in metres (aligned to true distance when the profile has an alignment, unless
+        ``aligned=False``). NaN where D_et <= a (the equation has no positive solution there)."""
         d = np.asarray(d_et_px, dtype=float)
         with np.errstate(divide="ignore", invalid="ignore"):
             z = np.where(d > self.a, self.b + self.k / (d - self.a), np.nan)
-        z = self.alignment.apply(z)
+        if aligned:
+            z = self.alignment.apply(z)
         return float(z) if z.ndim == 0 else z
 
     def d_et(self, depth_m: Any) -> Any:

@@ -12,7 +12,7 @@ from egodist.camera import EAR_TORSO_LENGTH_M, EAR_TORSO_LENGTH_SD_M, CameraMode
 from egodist.measure import DEFAULT_MIN_SCORE, measure_ear_torso
 from egodist.pose.base import Pose, PoseBackend
 from egodist.results import ImageResult, PersonDistance
-from egodist.sources.images import read_image
+from egodist.sources.images import read_image, to_bgr8
 
 # Relative SD of the paper's cue from body size alone (ANSUR II ear-torso length, CV 10.4%).
 PAPER_RELATIVE_SD = EAR_TORSO_LENGTH_SD_M / EAR_TORSO_LENGTH_M
@@ -33,13 +33,13 @@ def paper_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
         "ear_side": et.ear_side, "ear_xy": et.ear_xy, "torso_xy": et.torso_xy,
         "torso_source": et.torso_source, "d_et_px": et.d_et_px,
     }
-    depth = camera.depth(et.d_et_px)
+    depth = camera.depth(et.d_et_px, aligned=False)
     if not math.isfinite(depth) or depth <= 0:
         out["reason"] = f"D_et = {et.d_et_px:.1f} px is at or below the profile's a = {camera.a:.1f} px"
         return out
     rel_sd = math.hypot(PAPER_RELATIVE_SD, math.sqrt(2) * KEYPOINT_SD_PX / et.d_et_px)
     out.update(depth_m=depth, **log_normal_intervals(depth, rel_sd))
-    return out
+    return camera.alignment.apply_to_estimate(out)  # the interval is on the sensor's scale, then mapped
 
 
 def log_normal_intervals(depth: float, rel_sd: float) -> dict:
@@ -55,6 +55,16 @@ def log_normal_intervals(depth: float, rel_sd: float) -> dict:
 from egodist.fusion.estimator import fused_distance, torso_distance  # noqa: E402
 
 METHODS: dict[str, Method] = {"paper": paper_distance, "fused": fused_distance, "torso": torso_distance}
+# The part of each method's relative SD that is the same in every frame of one person (body size and
+# proportions): a stream's smoother must not average it away. Fused shares only overall size across
+# its cues; the single-segment methods carry their segment's whole anthropometric spread.
+from egodist.fusion import priors as _priors  # noqa: E402
+
+SYSTEMATIC_REL_SD: dict[str, float] = {
+    "paper": PAPER_RELATIVE_SD,
+    "fused": _priors.SIZE_SD,
+    "torso": _priors.PRIORS["shoulder_hip"].cv,
+}
 DEFAULT_METHOD = "fused"
 
 
@@ -134,6 +144,8 @@ class Estimator:
         if not isinstance(image, np.ndarray):
             path = str(image)
             image = read_image(image)
+        elif image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+            image = to_bgr8(image)  # grey, BGRA, 16-bit or float arrays, as read_image converts files
         h, w = image.shape[:2]
         poses = self.backend(image)
         result = self.estimate_poses(poses, w, h, path)

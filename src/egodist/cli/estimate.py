@@ -213,16 +213,20 @@ def process_images(args: argparse.Namespace, prog: str, *, scene: bool, plot_dir
     out = JsonlWriter(args.out) if args.out else None
     csv_path = getattr(args, "csv", None)
     csv_out = CsvWriter(csv_path) if csv_path else None
+    completed = False
     try:
         from tqdm import tqdm
 
+        names = OutputNames(args.paths)
         for job in tqdm(jobs, unit="img", disable=len(jobs) <= 3 or None, file=sys.stderr, desc=prog):
             result, image = _one(estimator, job, args, size)
+            stem = names.stem(job[0] or job[1])
             if scene and not result.error:
                 from egodist.cli.scene import attach_scene
 
                 try:
-                    attach_scene(result, camera, args.camera_height, args.pitch, args.min_score, plot_dir=plot_dir)
+                    attach_scene(result, camera, args.camera_height, args.pitch, args.min_score, plot_dir=plot_dir,
+                                 stem=stem)
                 except (CameraError, ValueError) as exc:
                     result.error = f"{result.path}: {exc}"
             if result.error:
@@ -237,7 +241,6 @@ def process_images(args: argparse.Namespace, prog: str, *, scene: bool, plot_dir
             if args.annotate and image is not None and not result.error:
                 from egodist.output.annotate import annotate, write_image
 
-                stem = Path(result.path).stem if result.path else "image"
                 write_image(Path(args.annotate) / f"{stem}.png", annotate(image, result, args.min_score))
             if not args.quiet and not result.error:
                 if scene:
@@ -246,14 +249,41 @@ def process_images(args: argparse.Namespace, prog: str, *, scene: bool, plot_dir
                     scene_summary(result)
                 else:
                     _summary(result)
+        completed = True
     finally:
-        for w in (out, csv_out):
+        for w in (out, csv_out):  # whole or not at all: an interrupted run leaves the old files
             if w:
-                w.close(ok=True)
+                w.close(ok=completed)
     if failures:
         print(f"egodist {prog}: {failures} of {inputs} inputs could not be processed", file=sys.stderr)
         return 1
     return 0
+
+
+class OutputNames:
+    """Names for per-image output files (annotated images, plots) that never collide: an image found
+    in a folder keeps its path below that folder (``ann/s1/000.png`` for ``frames/s1/000.png``), and a
+    name met twice (``a.jpg`` and ``a.png``) gets ``_2``, ``_3``, ..."""
+
+    def __init__(self, roots):
+        self.roots = [Path(r) for r in roots if Path(r).is_dir()]
+        self.used: set[str] = set()
+
+    def stem(self, path) -> str:
+        p = Path(path)
+        name = p.stem.removesuffix("_keypoints") if p.name.endswith("_keypoints.json") else p.stem
+        for root in self.roots:
+            try:
+                name = p.relative_to(root).with_name(name).as_posix()
+                break
+            except ValueError:
+                continue
+        out, n = name, 1
+        while out in self.used:
+            n += 1
+            out = f"{name}_{n}"
+        self.used.add(out)
+        return out
 
 
 def add_input_arguments(parser: argparse.ArgumentParser) -> None:

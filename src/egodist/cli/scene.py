@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     return process_images(args, "scene", scene=True, plot_dir=args.plot)
 
 
-def attach_scene(result, camera, camera_height_m, pitch_deg, min_score=0.2, plot_dir=None):
+def attach_scene(result, camera, camera_height_m, pitch_deg, min_score=0.2, plot_dir=None, stem=None):
     """Build the scene of one ImageResult, put it in ``result.extra["scene"]`` and optionally
     write its bird's-eye PNG to ``plot_dir/<stem>_scene.png``. Returns the Scene."""
     from egodist.scene import build_scene
@@ -78,7 +78,7 @@ def attach_scene(result, camera, camera_height_m, pitch_deg, min_score=0.2, plot
     if plot_dir:
         from egodist.scene.plot import save_scene_plot
 
-        save_scene_plot(scene, Path(plot_dir) / f"{_stem(result)}_scene.png", title=str(result.path))
+        save_scene_plot(scene, Path(plot_dir) / f"{stem or _stem(result)}_scene.png", title=str(result.path))
     return scene
 
 

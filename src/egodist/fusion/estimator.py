@@ -336,7 +336,7 @@ def fused_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
         })
     out.update(depth_m=fusion.depth_m, depth_sd_m=fusion.depth_m * fusion.log_sd, interval68_m=fusion.interval68,
                interval95_m=fusion.interval95, cues=details)
-    return out
+    return camera.alignment.apply_to_estimate(out)
 
 
 def torso_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE) -> dict:
@@ -355,4 +355,4 @@ def torso_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
     log_sd = math.sqrt(float(cue_covariance([c], sd_kp)[0, 0]) + math.log1p(c.prior.cv) ** 2)
     out.update(depth_m=depth, cues=[{"cue": c.name, "length_px": round(c.length_px, 2), "prior_m": BASELINE_TORSO_M}],
                **log_intervals(depth, log_sd))
-    return out
+    return camera.alignment.apply_to_estimate(out)

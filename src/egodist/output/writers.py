@@ -37,7 +37,7 @@ class _AtomicFile:
         return self
 
     def __exit__(self, et, ev, tb) -> None:
-        self.close(ok=et is None or issubclass(et, KeyboardInterrupt))
+        self.close(ok=et is None)
 
 
 class JsonlWriter(_AtomicFile):

@@ -38,7 +38,12 @@ def poses_from_openpose(data: dict, origin: str = "<json>") -> list[Pose]:
         raise OpenPoseError(f"{origin}: not OpenPose output (no 'people' list)")
     poses = []
     for i, person in enumerate(people):
-        flat = np.asarray(person.get("pose_keypoints_2d", []), dtype=float)
+        if not isinstance(person, dict):
+            raise OpenPoseError(f"{origin}: person {i} is not a JSON object")
+        try:
+            flat = np.asarray(person.get("pose_keypoints_2d", []), dtype=float).ravel()
+        except (TypeError, ValueError) as exc:
+            raise OpenPoseError(f"{origin}: person {i}: pose_keypoints_2d is not a list of numbers ({exc})") from None
         n = flat.size // 3
         if flat.size % 3 or n not in LAYOUTS:
             raise OpenPoseError(f"{origin}: person {i} has {flat.size} values; expected 75 (BODY_25) or 54 (COCO-18)")

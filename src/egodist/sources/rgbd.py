@@ -70,7 +70,7 @@ class RGBDStream:
                 t0 = t if t0 is None else t0
                 if t - t0 + 1e-9 < next_keep:
                     continue  # sampled out (--fps): never decoded
-                next_keep += step
+                next_keep = (t - t0) + step  # from the frame kept: no burst after a gap in the recording
                 try:
                     rgbd = item.load()
                 except FrameError as exc:

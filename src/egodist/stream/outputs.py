@@ -17,6 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from egodist.atomic import FILE_MODE
 from egodist.output.annotate import annotate
 from egodist.results import ImageResult
 
@@ -91,10 +92,16 @@ class VideoOut:
             except OSError as exc:
                 raise OutputError(f"{self.path}: cannot write ({exc.strerror})") from None
             os.close(fd)
+            os.chmod(self._tmp, FILE_MODE)
             self._vw = cv2.VideoWriter(self._tmp, cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
             if not self._vw.isOpened():
                 self.close(ok=False)
                 raise OutputError(f"{self.path}: OpenCV cannot write an mp4v video here (codec or path)")
+            self._size = (w, h)
+        if image_bgr.shape[1::-1] != self._size:
+            # OpenCV's writer silently drops frames of another size (an image folder of mixed sizes,
+            # a stream that comes back at another resolution): fit them to the video's size.
+            image_bgr = cv2.resize(image_bgr, self._size, interpolation=cv2.INTER_AREA)
         self._vw.write(image_bgr)
         self.frames += 1
 

@@ -81,7 +81,11 @@ class StreamProcessor:
     def __init__(self, estimator: Estimator, tracker=None, smoother: DepthSmoother | None = None):
         self.estimator = estimator
         self.tracker = tracker
-        self.smoother = smoother if smoother is not None else (DepthSmoother() if tracker is not None else None)
+        if smoother is None and tracker is not None:
+            from egodist.pipeline import PAPER_RELATIVE_SD, SYSTEMATIC_REL_SD
+
+            smoother = DepthSmoother(systematic_rel_sd=SYSTEMATIC_REL_SD.get(estimator.method, PAPER_RELATIVE_SD))
+        self.smoother = smoother
 
     def process(self, frame: Frame, dropped: int = 0) -> FrameResult:
         t0 = time.perf_counter()
