@@ -146,13 +146,12 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def _parse_size(text: str) -> tuple[int, int]:
+    from egodist.sources.images import parse_size
+
     try:
-        w, h = (int(v) for v in text.lower().split("x"))
-        if w > 0 and h > 0:
-            return w, h
-    except ValueError:
-        pass
-    raise CameraError(f"--image-size must look like 640x480, got {text!r}")
+        return parse_size(text)
+    except ValueError as exc:
+        raise CameraError(f"--image-size: {exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:

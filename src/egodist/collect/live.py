@@ -55,13 +55,12 @@ def openni_frame(t: float, name: str, bgr, depth_mm, focal_px: float | None = No
 
 
 def parse_size(text: str) -> tuple[int, int]:
+    from egodist.sources.images import parse_size as parse
+
     try:
-        w, h = (int(v) for v in text.lower().split("x"))
-        if w > 0 and h > 0:
-            return w, h
-    except ValueError:
-        pass
-    raise SourceError(f"--size must look like 640x480, got {text!r}")
+        return parse(text)
+    except ValueError as exc:
+        raise SourceError(f"--size: {exc}") from None
 
 
 class _Live:

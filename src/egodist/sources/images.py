@@ -93,3 +93,14 @@ def expand_paths(paths: Iterable[str | os.PathLike]) -> Iterator[Path]:
             yield from sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in IMAGE_SUFFIXES)
         else:
             yield p
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'640x480' -> (640, 480); ValueError saying what is expected otherwise."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+        if w > 0 and h > 0:
+            return w, h
+    except ValueError:
+        pass
+    raise ValueError(f"an image size looks like 640x480, got {text!r}")
