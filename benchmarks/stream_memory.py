@@ -34,6 +34,7 @@ from egodist.stream.outputs import JsonlLog  # noqa: E402
 from egodist.stream.process import StreamProcessor  # noqa: E402
 from egodist.stream.runner import RunStats  # noqa: E402
 from egodist.stream.track import PersonTracker  # noqa: E402
+from egodist.synthetic import visitors  # noqa: E402
 
 
 def rss_mb() -> float:
@@ -52,23 +53,6 @@ def recorded_pose() -> Pose:
     r = cv2.resize(a, None, fx=0.7, fy=0.7, interpolation=cv2.INTER_AREA)
     c[480 - r.shape[0]:, 64:64 + r.shape[1]] = r[: min(480, r.shape[0])]
     return MoveNet()(c)[0]
-
-
-def visitors(pose: Pose, n_frames: int, stay: int = 150, w: int = 640, h: int = 480, seed: int = 0):
-    rng = np.random.default_rng(seed)
-    half, starts = stay // 2, {}
-    for t in range(n_frames):
-        if t % half == 0:
-            starts[t] = (rng.uniform(0.3, 0.7), rng.uniform(-1, 1), rng.uniform(0, w * 0.6))
-        starts = {t0: v for t0, v in starts.items() if t - t0 < stay}
-        poses = []
-        for t0, (s0, ds, x0) in starts.items():
-            f = (t - t0) / stay
-            s = s0 * (1 + 0.3 * ds * f)
-            kp = pose.keypoints * s + np.array([x0 + 40 * f, h * (1 - s)]) + rng.normal(0, 1.0, (17, 2))
-            box = (float(kp[:, 0].min()), float(kp[:, 1].min()), float(kp[:, 0].max()), float(kp[:, 1].max()))
-            poses.append(Pose(kp, pose.scores.copy(), box, pose.score, layout=pose.layout))
-        yield poses
 
 
 def main() -> None:

@@ -60,28 +60,3 @@ def read_video(path) -> list[np.ndarray]:
         out.append(img)
     cap.release()
     return out
-
-
-def visitors(pose, n_frames, stay=150, size=(640, 480), seed=0):
-    """Poses per frame of people coming and going: a new visitor every stay/2 frames, each staying
-    ``stay`` frames while drifting and changing distance. ``pose`` (a real MoveNet Pose) is moved
-    and scaled for each. Yields lists of Pose."""
-    from egodist.pose.base import Pose
-
-    rng = np.random.default_rng(seed)
-    w, h = size
-    half = stay // 2
-    starts = {}
-    for t in range(n_frames):
-        if t % half == 0:
-            starts[t] = (rng.uniform(0.3, 0.7), rng.uniform(-1, 1), rng.uniform(0, w * 0.6))
-        starts = {t0: v for t0, v in starts.items() if t - t0 < stay}
-        poses = []
-        for t0, (s0, ds, x0) in starts.items():
-            f = (t - t0) / stay
-            s = s0 * (1 + 0.3 * ds * f)
-            kp = pose.keypoints * s + np.array([x0 + 40 * f, h * (1 - s)])
-            kp = kp + rng.normal(0, 1.0, kp.shape)
-            box = (kp[:, 0].min(), kp[:, 1].min(), kp[:, 0].max(), kp[:, 1].max())
-            poses.append(Pose(kp, pose.scores.copy(), tuple(float(v) for v in box), pose.score, layout=pose.layout))
-        yield poses

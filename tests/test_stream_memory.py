@@ -8,11 +8,12 @@ import json
 
 import numpy as np
 import pytest
-
 import streamkit as kit
+
 from egodist.pipeline import Estimator
 from egodist.sources.video import Frame
 from egodist.stream.process import StreamProcessor
+from egodist.synthetic import visitors
 
 pytest.importorskip("trackers", reason="tracking needs the 'track' extra")
 from egodist.stream.track import PersonTracker  # noqa: E402
@@ -26,7 +27,7 @@ def test_state_stays_bounded_while_people_come_and_go():
     dummy = np.zeros((1, 1, 3), np.uint8)
     sizes, ids = [], set()
     n = 3000
-    for i, poses in enumerate(kit.visitors(pose, n, stay=150)):
+    for i, poses in enumerate(visitors(pose, n, stay=150)):
         result = proc.estimator.estimate_poses(poses, 640, 480)
         fr = proc.track(Frame(i, i / 30, dummy), result)
         json.dumps(fr.record())

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import argparse
 import datetime as _dt
 import json
+import math
 import os
 import sys
 from typing import Any
@@ -12,6 +14,17 @@ from egodist.atomic import atomic_write_text
 from egodist.calibration.samples import SampleSet, SamplesError, SkipReport, read_samples
 
 EXIT_OK, EXIT_REFUSED = 0, 1
+
+
+def positive_px(text: str) -> float:
+    """argparse type for --f-scale: a positive number of pixels."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number of pixels, got {text!r}")
+    return v
 
 
 def error(command: str, message: str) -> int:

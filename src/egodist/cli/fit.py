@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -39,7 +38,7 @@ def register(sub) -> argparse.ArgumentParser:
                    help="form written to the profile: paper (a = b = 0, k free; default) or full (a, b, k free)")
     p.add_argument("--robust", choices=("soft_l1", "huber"), default=None,
                    help="robust loss instead of plain least squares")
-    p.add_argument("--f-scale", type=float, default=1.0, metavar="PX",
+    p.add_argument("--f-scale", type=_calib.positive_px, default=1.0, metavar="PX",
                    help="residual (D_et pixels) beyond which the robust loss down-weights (default 1.0)")
     p.add_argument("--out", metavar="PROFILE.json", help="write the camera profile here")
     p.add_argument("--intrinsics", metavar="CAMERA", default=None,
@@ -79,8 +78,6 @@ def run(args) -> int:
     samples = _calib.load(cmd, args.samples)
     if samples is None:
         return _calib.EXIT_REFUSED
-    if not (math.isfinite(args.f_scale) and args.f_scale > 0):
-        return _calib.error(cmd, f"--f-scale must be a positive number of pixels, got {args.f_scale}")
     _calib.report_skips(cmd, samples.skipped, args.show_skipped, "while reading")
     try:
         data = prepare(samples, args.depth)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 from egodist.calibration import report
@@ -28,7 +27,7 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="directory for report.html, report.md and figures")
     p.add_argument("--depth", choices=("patch", "pixel"), default="patch", help="depth column (default patch)")
     p.add_argument("--robust", choices=("soft_l1", "huber"), default=None, help="robust loss for the fit")
-    p.add_argument("--f-scale", type=float, default=1.0, metavar="PX", help="robust loss scale in D_et pixels")
+    p.add_argument("--f-scale", type=_calib.positive_px, default=1.0, metavar="PX", help="robust loss scale in D_et pixels")
     p.add_argument("--title", default="egodist calibration report", help="page title")
     _calib.add_skip_limit(p)
     p.set_defaults(func=run)
@@ -40,8 +39,6 @@ def run(args) -> int:
     samples = _calib.load(cmd, args.samples)
     if samples is None:
         return _calib.EXIT_REFUSED
-    if not (math.isfinite(args.f_scale) and args.f_scale > 0):
-        return _calib.error(cmd, f"--f-scale must be a positive number of pixels, got {args.f_scale}")
     _calib.report_skips(cmd, samples.skipped, args.show_skipped, "while reading")
     rep = report.build(samples, depth=args.depth, loss=args.robust or "linear", f_scale=args.f_scale,
                        title=args.title)
