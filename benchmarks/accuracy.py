@@ -8,7 +8,13 @@ tiling, runs the pose model once per image and every distance method on the same
   fused  - egodist's fused estimator (all segments, robust, with intervals)
 Matching: a detection <-> a ground-truth person by 2D box IoU >= 0.3 (KITTI, nuScenes), the
 most confident detection for single-person sets (Human3.6M). Ground truth: depth z of the torso
-(KITTI/nuScenes neck = 0.82 of the height; H3.6M thorax joint), range to the 3D box centre (pelvis).
+(KITTI/nuScenes neck = 0.82 of the height; H3.6M thorax joint), the point every method's depth is
+for; the range column compares the reported range (of the torso point) with the torso's range
+(gt_torso_range_m; gt_range_m keeps the 3D box centre's / pelvis', as before).
+Camera pitch: Human3.6M's cameras look down 10.7-12.6 degrees (their R); --pitch truth (default)
+gives it to the estimator, --pitch off does not; the section "with and without the camera pitch"
+gives both on the same poses. KITTI and nuScenes give no camera rotation here (None: unknown).
+Posture: the section "by posture" splits the fused method's people by the posture it read.
 Lens distortion: the cameras carry the sets' distortion (Human3.6M's k1 ~ -0.2; KITTI and nuScenes
 images are rectified), so the keypoints are undistorted before measuring (--undistort off: not);
 the section "with and without undistortion" gives both on the same poses for every set that has any.
@@ -18,6 +24,7 @@ the section "with and without undistortion" gives both on the same poses for eve
     python benchmarks/accuracy.py --undistort off      # the main tables without undistortion
     python benchmarks/accuracy.py --camera files       # cameras given as OpenCV calibration files (--intrinsics)
     python benchmarks/accuracy.py --camera fx          # cameras given as --fx alone
+    python benchmarks/accuracy.py --pitch off          # the main tables without the cameras' pitch
 """
 
 from __future__ import annotations
@@ -96,6 +103,7 @@ def estimates(pose, cam):
                   "reason": p.reason}
         if m == "fused":
             out[m]["cues"] = p.cues
+            out[m]["posture"] = p.posture
     return out
 
 
@@ -131,10 +139,12 @@ def frame_camera(frame, mode: str, folder: Path):
     return frame.camera()
 
 
-def run_config(frames, backend, label, undistort=True, camera_mode="truth", camera_dir=Path("cameras")):
+def run_config(frames, backend, label, undistort=True, camera_mode="truth", camera_dir=Path("cameras"),
+               pitch=True):
     """Rows of one configuration. A frame whose camera has distortion also gets the estimates of the
     other choice (with the distortion when ``undistort`` is off, without it when on) in
-    row["other"], on the same poses."""
+    row["other"], on the same poses; a frame whose set gives the camera's pitch gets those of the
+    other pitch choice in row["pitch_other"]."""
     rows, t_pose = [], 0.0
     for frame in frames:
         try:
@@ -146,16 +156,26 @@ def run_config(frames, backend, label, undistort=True, camera_mode="truth", came
         poses = backend(img)
         t_pose += time.perf_counter() - t0
         lens = frame_camera(frame, camera_mode, camera_dir)
+        pitched = replace(lens, pitch_deg=frame.pitch_deg)  # None where the set gives no rotation
+        level = replace(lens, pitch_deg=None)
+        lens, pitch_alt = (pitched, level) if pitch else (level, pitched)
         bare = replace(lens, distortion=None)
         cam, other = (lens, bare) if undistort else (bare, lens)
+        if not undistort:
+            pitch_alt = replace(pitch_alt, distortion=None)
         for gt, pose in match(frame, poses):
+            torso_range = float(np.linalg.norm(gt.torso_xyz))
             row = {"config": label, "dataset": frame.dataset, "image": frame.name, "category": gt.category,
-                   "gt_depth_m": round(gt.depth_m, 3), "gt_range_m": round(gt.range_m, 3), "matched": pose is not None,
-                   "undistorted": bool(undistort and frame.distortion is not None)}
+                   "gt_depth_m": round(gt.depth_m, 3), "gt_range_m": round(gt.range_m, 3),
+                   "gt_torso_range_m": round(torso_range, 3), "matched": pose is not None,
+                   "undistorted": bool(undistort and frame.distortion is not None),
+                   "pitch_deg": cam.pitch_deg}
             if pose is not None:
                 row.update(estimates(pose, cam))
                 if frame.distortion is not None:
                     row["other"] = {"undistorted": not row["undistorted"], **estimates(pose, other)}
+                if frame.pitch_deg is not None:
+                    row["pitch_other"] = {"pitch_deg": pitch_alt.pitch_deg, **estimates(pose, pitch_alt)}
             rows.append(row)
     return rows, t_pose / max(len(frames), 1)
 
@@ -177,6 +197,71 @@ def distortion_table(rows_by_config):
     return "\n".join(lines) if len(lines) > 2 else None
 
 
+def cue_spread(rows):
+    """Mean over people of the SD of the used cues' log-depths (how well the fused cues agree)."""
+    sds = []
+    for r in rows:
+        logs = [math.log(c["depth_m"]) for c in r["fused"].get("cues", ()) if c.get("used") and c["depth_m"] > 0]
+        if len(logs) >= 2:
+            sds.append(float(np.std(logs, ddof=1)))
+    return float(np.mean(sds)) if sds else None
+
+
+def signed_rel(rows, method):
+    """Mean signed relative error (%) of ``method`` over rows with an estimate."""
+    e = [(r[method]["depth_m"] - r["gt_depth_m"]) / r["gt_depth_m"] for r in rows
+         if r["matched"] and r[method]["depth_m"] is not None]
+    return float(np.mean(e) * 100) if e else None
+
+
+def pitch_table(rows_by_config):
+    """The fused method with the cameras' pitch and without (level), same poses, per set that gives it."""
+    lines = ["| config | set | people | pitch (deg) | MARE with pitch | MARE level | signed error with pitch | "
+             "signed error level | cov68 with / level | cov95 with / level | cue spread with / level (log-SD) |",
+             "|" + "---|" * 11]
+    for label, rows in rows_by_config.items():
+        for d in sorted({r["dataset"] for r in rows if "pitch_other" in r}):
+            mine = [r for r in rows if r["dataset"] == d and "pitch_other" in r]
+            on = [r if r["pitch_deg"] is not None else {**r, **r["pitch_other"]} for r in mine]
+            off = [{**r, **r["pitch_other"]} if r["pitch_deg"] is not None else r for r in mine]
+            a, b = metrics(on, "fused"), metrics(off, "fused")
+            deg = sorted(r["pitch_deg"] for r in on)
+            lines.append(f"| {label} | {d} | {a['n']}/{a['n_gt']} | {deg[0]:.1f}-{deg[-1]:.1f} | "
+                         f"{fmt(a.get('mare'), 1)}% | {fmt(b.get('mare'), 1)}% | {fmt(signed_rel(on, 'fused'), 1)}% | "
+                         f"{fmt(signed_rel(off, 'fused'), 1)}% | {fmt(a.get('cov68'), pct=True)} / "
+                         f"{fmt(b.get('cov68'), pct=True)} | {fmt(a.get('cov95'), pct=True)} / "
+                         f"{fmt(b.get('cov95'), pct=True)} | {fmt(cue_spread(on), 3)} / {fmt(cue_spread(off), 3)} |")
+            for r_on, r_off in zip(on, off):
+                if r_on["matched"] and r_on["fused"]["depth_m"] and r_off["fused"]["depth_m"]:
+                    g = r_on["gt_depth_m"]
+                    lines.append(f"| | {r_on['image']} | 1 | {r_on['pitch_deg']:.1f} | "
+                                 f"{100 * (r_on['fused']['depth_m'] - g) / g:+.1f}% | "
+                                 f"{100 * (r_off['fused']['depth_m'] - g) / g:+.1f}% | | | | | |")
+    return "\n".join(lines) if len(lines) > 2 else None
+
+
+def posture_table(rows_by_config):
+    """Per config and posture the fused method read: n, MARE and coverage of fused and paper."""
+    from egodist.distance.posture import POSTURES
+
+    lines = ["| config | posture | people | fused MARE | fused signed error | fused cov68 | fused cov95 | "
+             "paper MARE | paper cov68 | paper cov95 | who |", "|" + "---|" * 11]
+    for label, rows in rows_by_config.items():
+        est = [r for r in rows if r["matched"] and r["fused"]["depth_m"] is not None]
+        for posture in POSTURES:
+            mine = [r for r in est if (r["fused"].get("posture") or "unknown") == posture]
+            if not mine:
+                continue
+            f, p = metrics(mine, "fused"), metrics(mine, "paper")
+            who = ", ".join(f"{r['dataset']}:{Path(r['image']).stem[:24]}" for r in mine) if len(mine) <= 3 else ""
+            lines.append(f"| {label} | {posture} | {f['n']} | {fmt(f.get('mare'), 1)}% | "
+                         f"{fmt(signed_rel(mine, 'fused'), 1)}% | {fmt(f.get('cov68'), pct=True)} | "
+                         f"{fmt(f.get('cov95'), pct=True)} | {fmt(p.get('mare'), 1)}% | "
+                         f"{fmt(p.get('cov68'), pct=True)} | "
+                         f"{fmt(p.get('cov95'), pct=True)} | {who} |")
+    return "\n".join(lines)
+
+
 def metrics(rows, method):
     """Metrics over rows that have an estimate of ``method``."""
     est = [r for r in rows if r["matched"] and r[method]["depth_m"] is not None]
@@ -191,7 +276,8 @@ def metrics(rows, method):
     out.update(ale=float(ae.mean()), mare=float((ae / gt).mean() * 100), bias=float(err.mean()),
                alp05=float((ae <= 0.5).mean() * 100), alp1=float((ae <= 1).mean() * 100),
                alp2=float((ae <= 2).mean() * 100))
-    rng = [(r[method]["range_m"], r["gt_range_m"]) for r in est if r[method]["range_m"] is not None]
+    rng = [(r[method]["range_m"], r.get("gt_torso_range_m", r["gt_range_m"])) for r in est
+           if r[method]["range_m"] is not None]
     if rng:
         out["range_ale"] = float(np.mean([abs(a - b) for a, b in rng]))
     for key, name in (("i68", "cov68"), ("i95", "cov95")):
@@ -382,6 +468,9 @@ def main(argv=None) -> int:
     ap.add_argument("--camera", choices=("truth", "files", "fx"), default="truth",
                     help="truth: each set's calibration (default); files: that calibration written to an OpenCV "
                          "camera file and read back as --intrinsics does; fx: only fx, as --fx gives it")
+    ap.add_argument("--pitch", choices=("truth", "off"), default="truth",
+                    help="truth: give the estimator each set's camera pitch where the set has it (Human3.6M's R; "
+                         "default); off: none (a level camera assumed); the with/without section shows both")
     ap.add_argument("--undistort", choices=("on", "off"), default="on",
                     help="undistort the keypoints with the sets' lens distortion in the main tables (default on; "
                          "the with/without section shows both)")
@@ -414,7 +503,7 @@ def main(argv=None) -> int:
             label = bname if tiles == "off" else f"{bname}+tiles({tiles}, {args.tile_px} px)"
             backend(read_image(frames[0].image_path))  # warm-up, not timed
             rows, t = run_config(frames, backend, label, undistort=args.undistort == "on", camera_mode=args.camera,
-                                 camera_dir=args.out / "cameras")
+                                 camera_dir=args.out / "cameras", pitch=args.pitch == "truth")
             rows_by_config[label], timings[label] = rows, t
     if not rows_by_config:
         return 0
@@ -425,7 +514,7 @@ def main(argv=None) -> int:
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     machine = f"{platform.machine()}, {os.cpu_count()} CPU cores, {platform.python_version()}"
     lines = [f"# egodist accuracy benchmark\n\n{stamp}; {machine}; data {args.data}; "
-             f"undistortion {args.undistort}\n", md, "",
+             f"undistortion {args.undistort}; camera pitch {args.pitch}\n", md, "",
              "## Fused vs paper on the same matched people", "",
              "| config | people | paper MARE | fused MARE | reduction | fused MARE h36m | fused cov68 |",
              "|---|---|---|---|---|---|---|"]
@@ -439,6 +528,17 @@ def main(argv=None) -> int:
         lines += ["", "## With and without undistortion (the sets with lens distortion, same poses)", "",
                   "Undistorted: keypoints undistorted with the camera's distortion before measuring; as captured: "
                   "the keypoints used as the pose model found them (the pinhole camera alone).", "", dist]
+    pt = pitch_table(rows_by_config)
+    if pt:
+        lines += ["", "## With and without the camera pitch (the sets that give it, same poses)", "",
+                  "With pitch: the fused cues measured in the level view (egodist.distance.pitch), every depth the "
+                  "torso point's; level: the pitch unknown, as before. Signed error: mean (estimate - truth) / truth. "
+                  "Cue spread: mean over people of the SD of the used cues' log-depths. Then each person's signed "
+                  "error, with and level.", "", pt]
+    lines += ["", "## By posture (the fused method's reading of each pose)", "",
+              "Posture from the 2D keypoints (egodist.distance.posture): seated and crouching people have their "
+              "standing height and foreshortened leg segments refused, bent torsos widened. Both methods on the "
+              "same people.", "", posture_table(rows_by_config)]
     lines += ["", "## Are the intervals calibrated?", "",
               "Per matched person: is the true depth inside the reported 68% / 95% interval, and its PIT under "
               "the method's log-normal (median depth_m, log-SD from the 68% interval, each side its own: "

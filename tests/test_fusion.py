@@ -61,9 +61,12 @@ def test_seated_person_thighs_toward_camera_are_rejected():
     cues = {c["cue"]: c for c in out.cues}
     assert "ear_ankle" not in cues  # a bent body is not its standing height
     assert cues["hip_knee"]["depth_m"] > 2 * torso_depth(pts)  # the thigh is strongly foreshortened...
-    # ...and cannot drag the result: dropped, or so short in pixels that its keypoint noise swamps it.
-    assert not cues["hip_knee"]["used"] or cues["hip_knee"]["log_sd"] > 1.0
-    assert rel_err(out.depth_m, torso_depth(pts)) < 0.06
+    # ...and cannot drag the result: the posture refuses it (egodist.distance.posture).
+    assert out.posture == "seated"
+    assert not cues["hip_knee"]["used"] and cues["hip_knee"]["rejected"].startswith("refused: seated")
+    # What is left is the torso (ANSUR II's hip -> shoulder is ~6% longer than the shoulder_hip prior:
+    # the same known bias as test_missing_legs_and_missing_everything) and the shank, a thigh nearer.
+    assert rel_err(out.depth_m, torso_depth(pts)) < 0.08
 
 
 def test_missing_legs_and_missing_everything():

@@ -104,6 +104,9 @@ class CameraModel:
         distortion: the lens distortion of the images (keypoints are undistorted before measuring).
         origin: where this camera was taken from, as the outputs say it ("--fx", "exif",
             "camera_info:PATH", "bag:/topic", "profile:PATH", "builtin:xtion-pro", ...).
+        pitch_deg: how far the optical axis points below the horizon, degrees (down positive, as
+            egodist.geometry and ``--pitch`` have it), or None when unknown. When known, the fused
+            estimator measures the body in a level view (egodist.distance.pitch).
     """
 
     k: float
@@ -119,6 +122,7 @@ class CameraModel:
     source: dict[str, Any] = field(default_factory=dict)
     distortion: Distortion | None = None
     origin: str | None = field(default=None, compare=False)  # provenance, not part of the camera
+    pitch_deg: float | None = None
 
     def __post_init__(self) -> None:
         _check_positive("k", self.k)
@@ -139,6 +143,11 @@ class CameraModel:
                 raise CameraError(f"{n} must be a finite number, got {v!r}")
         if self.distortion is not None and not self.distortion.is_zero and self.fx is None:
             raise CameraError("lens distortion needs the camera matrix: give fx (and fy, cx, cy) with it")
+        if self.pitch_deg is not None:
+            p = self.pitch_deg
+            if isinstance(p, bool) or not isinstance(p, (int, float)) or not (math.isfinite(p) and -90 < p < 90):
+                raise CameraError(f"pitch must be a number of degrees between -90 and 90 (down positive), got {p!r}")
+            object.__setattr__(self, "pitch_deg", float(p))
         if not (math.isfinite(self.alignment.scale) and self.alignment.scale > 0):
             raise CameraError(f"alignment scale must be > 0, got {self.alignment.scale!r}")
         if not math.isfinite(self.alignment.offset):

@@ -71,7 +71,7 @@ def people_from_poses(
                 ear_side=est.ear_side, ear_xy=est.ear_xy, torso_xy=est.torso_xy, torso_source=est.torso_source,
                 d_et_px=est.d_et_px, depth_m=est.depth_m, depth_sd_m=est.depth_sd_m,
                 interval68_m=est.interval68_m, interval95_m=est.interval95_m, reason=est.reason,
-                cues=list(est.cues),
+                cues=list(est.cues), posture=est.posture, posture_evidence=est.posture_evidence,
             )
             _check_numbers(p)
             if p.depth_m is not None and p.torso_xy is not None:
@@ -138,6 +138,9 @@ class Estimator:
         method: ``"fused"`` (default: every body segment combined, see egodist.distance.fused), ``"paper"``
             (the ear-torso cue alone, Equation 1), ``"torso"`` (a 0.48 m shoulder-hip segment).
         min_score: keypoint confidence needed to use a point.
+        pitch_deg: the camera's pitch, degrees below the horizon (egodist.geometry's sign), given to
+            every image's camera (over a profile's own); None (default): the camera's own, if any.
+            The fused method then measures the body in a level view (egodist.distance.pitch).
     """
 
     camera: Camera | None
@@ -150,8 +153,12 @@ class Estimator:
         *,
         method: Method = DEFAULT_METHOD,
         min_score: float = DEFAULT_MIN_SCORE,
+        pitch_deg: float | None = None,
     ):
         self.method = check_method(method)
+        if pitch_deg is not None:
+            CameraModel(k=1.0, pitch_deg=pitch_deg)  # validates: CameraError naming the problem
+        self.pitch_deg = pitch_deg
         self.camera = None if camera is None else resolve_camera(camera)
         self._backend = backend
         self.min_score = min_score
@@ -170,11 +177,17 @@ class Estimator:
         """The camera at this image size (CameraError when a profile cannot be scaled to it). With no
         camera given, the EXIF camera of the image at ``path``; CameraError when it has none."""
         if self.camera is not None:
-            return self.camera.for_image(width, height)
+            return self._pitched(self.camera.for_image(width, height))
         cam = camera_from_exif(path, (width, height)) if path is not None else None
         if cam is None:
             raise CameraError(no_camera_message(path))
-        return cam
+        return self._pitched(cam)
+
+    def _pitched(self, cam: CameraModel) -> CameraModel:
+        """The camera with the estimator's pitch (when one was given)."""
+        if self.pitch_deg is None or cam.pitch_deg == self.pitch_deg:
+            return cam
+        return replace(cam, pitch_deg=self.pitch_deg)
 
     def estimate_poses(self, poses: list[Pose], width: int, height: int, path: str | None = None) -> ImageResult:
         cam = self.camera_for(width, height, path)
@@ -263,9 +276,10 @@ def estimate(
     backend: PoseBackend | None = None,
     method: Method = DEFAULT_METHOD,
     min_score: float = DEFAULT_MIN_SCORE,
+    pitch_deg: float | None = None,
 ) -> ImageResult:
     """Distance to every person in one image. See ``Estimator`` for the arguments.
 
     For many images, make one ``Estimator`` and call ``.estimate`` on each (or ``.estimate_many``):
     the model loads once."""
-    return Estimator(camera, backend, method=method, min_score=min_score).estimate(image)
+    return Estimator(camera, backend, method=method, min_score=min_score, pitch_deg=pitch_deg).estimate(image)

@@ -26,7 +26,7 @@ CSV_COLUMNS = (
     "image", "person", "score", "box_x1", "box_y1", "box_x2", "box_y2", "ear_side", "ear_x", "ear_y",
     "torso_x", "torso_y", "torso_source", "d_et_px", "torso_column", "depth_m", "depth_lo68_m",
     "depth_hi68_m", "depth_lo95_m", "depth_hi95_m", "range_m", "bearing_deg", "method", "reason",
-    "camera_source",
+    "camera_source", "posture",
 )
 
 
@@ -56,6 +56,8 @@ class PersonDistance:
     method: Method = DEFAULT_METHOD
     reason: str | None = None
     cues: list[dict[str, Any]] = field(default_factory=list)
+    posture: str | None = None  # standing, seated, crouching, bending or unknown (fused method), else None
+    posture_evidence: dict[str, Any] | None = None
 
     @property
     def torso_column(self) -> int | None:
@@ -81,7 +83,10 @@ class PersonDistance:
             "bearing_deg": _r(self.bearing_deg, 2),
             "method": self.method,
             "reason": self.reason,
+            "posture": self.posture,
         }
+        if self.posture_evidence:
+            d["posture_evidence"] = finite_tree(self.posture_evidence)
         if self.cues:
             d["cues"] = finite_tree(self.cues)
         if self.pose is not None:
@@ -181,7 +186,7 @@ class ImageResult:
             vals = [self.path, p.index, _r(p.score, 4), *_r(box), p.ear_side, *_r(ear), *_r(torso),
                     p.torso_source, _r(p.d_et_px, 3), p.torso_column, _r(p.depth_m, 3), _r(lo68, 3),
                     _r(hi68, 3), _r(lo95, 3), _r(hi95, 3), _r(p.range_m, 3), _r(p.bearing_deg, 2),
-                    p.method, p.reason, None if self.camera is None else self.camera.origin]
+                    p.method, p.reason, None if self.camera is None else self.camera.origin, p.posture]
             rows.append(["" if v is None else v for v in vals])
         return rows
 
@@ -192,7 +197,8 @@ def camera_summary(cam: CameraModel) -> dict[str, Any]:
             "fx": None if cam.fx is None else round(cam.fx, 3),
             "image_size": list(cam.image_size) if cam.image_size else None,
             "source": cam.origin,
-            "distortion": None if cam.distortion is None else cam.distortion.model}
+            "distortion": None if cam.distortion is None else cam.distortion.model,
+            "pitch_deg": cam.pitch_deg}
 
 
 def rounded(v: Any, nd: int = 2) -> Any:

@@ -298,8 +298,19 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--camera-height", type=CAMERA_HEIGHT, default=None, metavar="M",
                    help="camera height above the floor in metres, > 0 and <= 100 (origin on the floor below the "
                         "camera)")
-    g.add_argument("--pitch", type=PITCH, default=0.0, metavar="DEG",
-                   help="camera pitch, degrees, positive = looking down, between -90 and 90 (default 0)")
+    g.add_argument("--pitch", type=PITCH, default=None, metavar="DEG",
+                   help="camera pitch, degrees, positive = looking down, between -90 and 90: the scene's floor, "
+                        "and the distances (every body segment measured in a level view, depth of the torso "
+                        "point); default: the profile's pitch, else unknown (distances as for a level camera, "
+                        "scene at 0)")
+
+
+def scene_pitch(args: argparse.Namespace, camera=None) -> float:
+    """The pitch the scene uses: --pitch, else the camera's own (a profile's), else 0 (level)."""
+    if getattr(args, "pitch", None) is not None:
+        return float(args.pitch)
+    own = getattr(camera, "pitch_deg", None)
+    return 0.0 if own is None else float(own)
 
 
 def check_scene_arguments(args: argparse.Namespace, camera) -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from egodist.camera import CameraError
-from egodist.cli._args import camera_from_args, check_scene_arguments, make_backend
+from egodist.cli._args import camera_from_args, check_scene_arguments, make_backend, scene_pitch
 
 if TYPE_CHECKING:
     from egodist.results import ImageResult
@@ -96,7 +96,8 @@ def process_images(args: argparse.Namespace, prog: str, *, scene: bool, plot_dir
     except (ModelError, ValueError) as exc:
         err(exc)
         return EXIT_USAGE
-    estimator = Estimator(camera, backend, method=args.method, min_score=args.min_score)
+    estimator = Estimator(camera, backend, method=args.method, min_score=args.min_score,
+                          pitch_deg=getattr(args, "pitch", None))
     out = csv_out = None
     try:
         out = JsonlWriter(args.out or "-", "--out")
@@ -217,7 +218,8 @@ def _with_scene(result: ImageResult, args: argparse.Namespace, plot_dir: str | N
     from egodist.results import ImageResult
 
     try:
-        attach_scene(result, args.camera_height, args.pitch, args.min_score, plot_dir=plot_dir, stem=stem)
+        attach_scene(result, args.camera_height, scene_pitch(args, result.camera), args.min_score,
+                     plot_dir=plot_dir, stem=stem)
     except (CameraError, ValueError) as exc:
         result.error = f"{result.path}: {exc}"
     except (KeyboardInterrupt, OutputError, MemoryError):

@@ -17,6 +17,7 @@ from egodist.cli._args import (
     camera_from_args,
     check_scene_arguments,
     make_backend,
+    scene_pitch,
 )
 from egodist.errors import EXIT_SOME_FAILED, OutputError
 
@@ -256,7 +257,8 @@ def _processor(args: argparse.Namespace, source, camera, frames_origin: str | No
         except TrackingUnavailable as exc:
             _say(f"egodist run: {exc}; going on without ids or smoothing (use --no-track to silence this)")
     try:
-        estimator = Estimator(camera, make_backend(args), method=args.method, min_score=args.min_score)
+        estimator = Estimator(camera, make_backend(args), method=args.method, min_score=args.min_score,
+                              pitch_deg=getattr(args, "pitch", None))
     except (ModelError, ValueError) as exc:
         raise _Refused(str(exc)) from None
     from_frames = camera is None and frames_origin != "exif"
@@ -300,7 +302,7 @@ class _Outputs:
             if args.scene or self.bag is not None:
                 res = fr.result
                 cam = res.camera if res.camera is not None else estimator.camera_for(res.width, res.height, res.path)
-                scene = fr.scene(cam, camera_height_m=args.camera_height, pitch_deg=args.pitch,
+                scene = fr.scene(cam, camera_height_m=args.camera_height, pitch_deg=scene_pitch(args, cam),
                                  min_score=args.min_score)
                 if args.scene:
                     fr.result.extra["scene"] = scene.to_dict()
@@ -430,6 +432,6 @@ def _open_bag(args: argparse.Namespace, source):
     from egodist.sources.rgbd.bag import BagSource
 
     inner = getattr(source, "source", None)
-    people = PeopleFrame(args.people_frame, args.camera_height, args.pitch) if args.people_frame else None
+    people = PeopleFrame(args.people_frame, args.camera_height, scene_pitch(args)) if args.people_frame else None
     return BagOut(args.bag_out, people_frame=people, camera_frame_id=args.camera_frame,
                   source_bag=inner if isinstance(inner, BagSource) else None)

@@ -16,6 +16,7 @@ import numpy as np
 from egodist.camera import EAR_TORSO_LENGTH_M, CameraModel
 from egodist.distance import priors as P
 from egodist.distance.measure import DEFAULT_MIN_SCORE, best_ear
+from egodist.distance.posture import LEG_CUES, TORSO_CUES, PostureResult
 from egodist.pose.base import KP, Pose
 
 # Straight-line / path length from head to ankles needed to call a body "standing straight".
@@ -37,6 +38,8 @@ class Cue:
     length_m: float  # prior length used (may differ from prior.length_m: view correction)
     extra_log_sd: float = 0.0
     note: str = ""
+    refused: str = ""  # why the posture rules this cue out (it is reported, not combined)
+    depth_offset_m: float = 0.0  # how far in depth the segment may lie from the torso point (a seated person's legs)
 
 
 def focal_lengths(camera: CameraModel) -> tuple[float, float]:
@@ -63,8 +66,9 @@ class _Points:
         return got or None
 
 
-def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> list[Cue]:
-    """Every segment cue this pose allows (pixels of the original image)."""
+def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: PostureResult | None = None) -> list[Cue]:
+    """Every segment cue this pose allows (pixels of the original image, or of its level view).
+    With a ``posture`` (egodist.distance.posture) the cues are gated by it (``apply_posture``)."""
     pts = _Points(pose, min_score)
     cues: list[Cue] = []
 
@@ -151,7 +155,39 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> list[Cue]:
                           for n in ("hip_knee", "knee_ankle")) if "shoulder_hip" in scale else False
             if path > 0 and straight / path >= STRAIGHTNESS and legs_ok:
                 add("ear_ankle", head, ankles, extra=extra, note=f"straightness {straight / path:.2f}")
-    return cues
+    return cues if posture is None else apply_posture(cues, posture)
+
+
+def apply_posture(cues: list[Cue], posture: PostureResult) -> list[Cue]:
+    """The cues with the posture's verdicts: for a seated or crouching person the standing height is
+    refused, and so is a thigh or shank shorter than LEG_RATIO_MIN of its length at the torso's scale
+    (turned toward the camera or folded). A leg seen at full length (a person sitting on the floor
+    with the legs out) still measures its length, but not at the torso's depth: it may lie a thigh
+    length nearer or farther (``depth_offset_m``, a log-SD of offset / depth in the fusion). A bent
+    torso's cues get the posture's extra log-SD."""
+    if posture.upright_legs and posture.bend_log_sd <= 0:
+        return cues
+    # The torso's scale (pixels per metre): shoulder-hip, the longest and surest torso segment, else the others.
+    by_name = {c.name: c for c in cues}
+    ref = next((by_name[n] for n in ("shoulder_hip", "ear_hip", "ear_torso") if n in by_name), None)
+    scale = None if ref is None else ref.length_px / ref.length_m
+    out = []
+    for c in cues:
+        if c.name in LEG_CUES and not posture.upright_legs:
+            if c.name == "ear_ankle":
+                c.refused = f"refused: {posture.posture}, not a standing height"
+            elif scale is None:
+                c.refused = f"refused: {posture.posture}, leg direction unknown (no torso to compare)"
+            elif (r := c.length_px / c.length_m / scale) < LEG_RATIO_MIN:
+                c.refused = f"refused: {posture.posture}, {r:.2f} of its length at the torso's scale (foreshortened)"
+            else:
+                c.depth_offset_m = P.PRIORS["hip_knee"].length_m
+                c.note = (c.note + "; " if c.note else "") + f"{posture.posture}: may lie a thigh nearer or farther"
+        if c.name in TORSO_CUES and posture.bend_log_sd > 0:
+            c.extra_log_sd = math.hypot(c.extra_log_sd, posture.bend_log_sd)
+            c.note = (c.note + "; " if c.note else "") + f"bent torso: +{posture.bend_log_sd:.2f} log-SD"
+        out.append(c)
+    return out
 
 
 def cue_covariance(cues: list[Cue], keypoint_sd_px: np.ndarray) -> np.ndarray:

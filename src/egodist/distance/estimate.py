@@ -15,7 +15,8 @@ class DistanceEstimate:
 
     ``depth_m`` is None when the method cannot measure this pose, and ``reason`` says why. The
     measurement fields (ear, torso point, D_et) are reported whether or not a depth follows.
-    ``cues`` holds the per-segment details of the fused and torso methods (JSON-ready dicts)."""
+    ``cues`` holds the per-segment details of the fused and torso methods (JSON-ready dicts);
+    ``posture`` the fused method's reading of the pose (egodist.distance.posture), with its evidence."""
 
     depth_m: float | None = None
     depth_sd_m: float | None = None
@@ -28,6 +29,8 @@ class DistanceEstimate:
     torso_source: str | None = None
     d_et_px: float | None = None
     cues: tuple[dict[str, Any], ...] = ()
+    posture: str | None = None
+    posture_evidence: dict[str, Any] | None = None
 
     @classmethod
     def measured(cls, ear_torso: EarTorso | None = None, torso: TorsoPoint | None = None) -> DistanceEstimate:

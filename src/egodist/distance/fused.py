@@ -14,7 +14,7 @@ intervals are quantiles of that posterior with the shared body-size spread convo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -24,6 +24,8 @@ from egodist.distance.cues import Cue, cue_covariance, focal_along, focal_length
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.intervals import Interval, linear_sd_m
 from egodist.distance.measure import DEFAULT_MIN_SCORE, measure_ear_torso, torso_point
+from egodist.distance.pitch import level_view
+from egodist.distance.posture import PostureResult, classify
 from egodist.pose.base import Pose
 
 # One global factor on every cue's SD for model error the terms leave out (docs/accuracy.md).
@@ -43,6 +45,8 @@ class Fusion:
     y: np.ndarray
     sd: np.ndarray
     weights: np.ndarray  # posterior probability that each cue is "clean" (neither shortened nor wrong)
+    posture: PostureResult | None = None
+    pitch_deg: float | None = None  # the camera pitch the cues were measured with (level view), if known
 
 
 def _emg_pdf(r: np.ndarray, sd: np.ndarray, scale: float) -> np.ndarray:
@@ -101,26 +105,41 @@ WRONG_HALF_WIDTH = 2.0
 
 
 def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE) -> tuple[Fusion | None, list[Cue]]:
-    """(Fusion, cues) for one pose, or (None, cues) when no cue can be measured."""
-    cues = measure_cues(pose, min_score)
+    """(Fusion, cues) for one pose, or (None, cues) when no cue can be measured (or every one is refused).
+
+    With the camera's pitch known the cues are measured in the level view (egodist.distance.pitch) and
+    every depth is the torso point's; the posture (egodist.distance.posture) gates the cues."""
+    fx, fy = focal_lengths(camera)
+    level = level_view(pose, camera, fx, fy, min_score)
+    seen = pose if level is None else level.pose
+    posture = classify(seen, min_score)
+    cues = measure_cues(seen, min_score, posture)
     if not cues:
         return None, cues
-    fx, fy = focal_lengths(camera)
     f = math.sqrt(fx * fy)
-    y = np.array([math.log(c.length_m * focal_along(c.direction, fx, fy) / c.length_px) for c in cues])
+    to_torso = 0.0 if level is None else math.log(level.depth_factor)  # level distance -> torso point's depth
+    y = np.array([math.log(c.length_m * focal_along(c.direction, fx, fy) / c.length_px) for c in cues]) + to_torso
     own = np.array([math.hypot(c.prior.own_log_sd, c.extra_log_sd) for c in cues])
-    z0 = math.exp(float(np.median(y)))
+    keep = [i for i, c in enumerate(cues) if not c.refused]
+    if not keep or not np.isfinite(y).all():
+        return None, cues
+    z0 = math.exp(float(np.median(y[keep])))
+    # A segment away from the torso point in depth (a seated person's legs): that offset, relative to the depth.
+    own = np.hypot(own, np.array([c.depth_offset_m for c in cues]) / z0)
     sd_kp = keypoint_sd_px(z0, f, camera.image_size)
     sd = np.sqrt(np.diag(cue_covariance(cues, sd_kp)) + own ** 2) * INTERVAL_SCALE
-    med, i68, i95, p_clean = combine(y, sd)
-    used = [i for i in range(len(cues)) if p_clean[i] >= 0.5]
-    rejected: dict[int, str] = {}
-    for i in range(len(cues)):
+    med, i68, i95, p_kept = combine(y[keep], sd[keep])
+    p_clean = np.zeros(len(cues))
+    p_clean[keep] = p_kept
+    used = [i for i in keep if p_clean[i] >= 0.5]
+    rejected: dict[int, str] = {i: cues[i].refused for i in range(len(cues)) if cues[i].refused}
+    for i in keep:
         if i not in used:
             side = "too far (segment foreshortened?)" if y[i] > med else "too near (wrong keypoint?)"
             rejected[i] = f"{side}: {(y[i] - med) / sd[i]:+.1f} sigma, P(clean) = {p_clean[i]:.2f}"
     return Fusion(math.exp(med), 0.5 * (i68[1] - i68[0]), (math.exp(i68[0]), math.exp(i68[1])),
-                  (math.exp(i95[0]), math.exp(i95[1])), used, rejected, y, sd, p_clean), cues
+                  (math.exp(i95[0]), math.exp(i95[1])), used, rejected, y, sd, p_clean, posture,
+                  None if level is None else level.pitch_deg), cues
 
 
 def fused_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE) -> DistanceEstimate:
@@ -130,6 +149,9 @@ def fused_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
     est = DistanceEstimate.measured(m.value, None if m.ok else torso_point(pose, min_score, fallback=True))
     fusion, cues = fuse(pose, camera, min_score)
     if fusion is None:
+        if any(c.refused for c in cues):
+            return est.refused("every measurable body segment refused: " + "; ".join(
+                f"{c.name} {c.refused}" for c in cues if c.refused))
         return est.refused("no body segment measurable (need an ear and both shoulders, or shoulders and hips, "
                            "or a leg)")
     details = tuple({
@@ -139,5 +161,8 @@ def fused_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
         **({"rejected": fusion.rejected[i]} if i in fusion.rejected else {}),
         **({"note": c.note} if c.note else {}),
     } for i, c in enumerate(cues))
-    return est.with_depth(fusion.depth_m, linear_sd_m(fusion.depth_m, fusion.log_sd), fusion.interval68,
-                          fusion.interval95, details)
+    out = est.with_depth(fusion.depth_m, linear_sd_m(fusion.depth_m, fusion.log_sd), fusion.interval68,
+                         fusion.interval95, details)
+    if fusion.posture is not None:
+        out = replace(out, posture=fusion.posture.posture, posture_evidence=fusion.posture.to_dict())
+    return out

@@ -44,7 +44,8 @@ class GroundTruthPerson:
 @dataclass
 class GroundTruthImage:
     """One image with its intrinsics (pixels at the image's own resolution), its lens distortion
-    (None when the set gives none, or its images are already rectified) and its people."""
+    (None when the set gives none, or its images are already rectified), the camera's pitch below the
+    horizon in degrees (None when the set does not give the camera's rotation) and its people."""
 
     dataset: str
     image_path: Path
@@ -57,19 +58,23 @@ class GroundTruthImage:
     people: list[GroundTruthPerson] = field(default_factory=list)
     single_person: bool = False
     distortion: Distortion | None = None
+    pitch_deg: float | None = None
 
     @property
     def name(self) -> str:
         return self.image_path.name
 
-    def camera(self, *, distortion: bool = True) -> CameraModel:
+    def camera(self, *, distortion: bool = True, pitch: bool = False) -> CameraModel:
         """A CameraModel with this image's true intrinsics (k = fx * L for the paper's cue) and its
-        distortion (``distortion=False``: the pinhole camera alone, the keypoints used as found)."""
+        distortion (``distortion=False``: the pinhole camera alone, the keypoints used as found);
+        ``pitch=True``: with the set's camera pitch too, where it has one."""
         from dataclasses import replace
 
         from egodist.camera import CameraModel
 
         cam = CameraModel.from_intrinsics(self.fx, self.width, self.height, fy=self.fy, cx=self.cx, cy=self.cy)
+        if pitch and self.pitch_deg is not None:
+            cam = replace(cam, pitch_deg=self.pitch_deg)
         return replace(cam, distortion=self.distortion) if distortion and self.distortion is not None else cam
 
 

@@ -13,6 +13,12 @@ frames, k1 about -0.2 (barrel). Human3.6M's own projection (ProjectPointRadial.m
 tangential term as x*(p1 y + p2 x) + p2 r^2, OpenCV's as 2 p1 x y + p2 (r^2 + 2 x^2): with
 |p| < 3e-3 they differ by under 1 px at the image corners, and the radial terms are the same.
 Without the file (or a camera missing from it) the frames have no distortion.
+
+Each camera's ``R`` (row-major 3x3) also gives its pitch: its third row is the world's up (Human3.6M's
+world z) in camera coordinates, which for a camera pitched down by theta is (0, -cos theta, -sin
+theta), so theta = asin(-R[2][2]) (10.7-12.6 degrees down here; the roll, R[2][0], under 1.5 degrees).
+Checked against the 3D joints: the ankles -> head axis in camera coordinates is within 1.5 degrees
+of R's third row for the subject standing still (S1), 4-5 degrees for the greeting and walking ones.
 """
 
 from __future__ import annotations
@@ -44,6 +50,7 @@ def read_h36m(root: str | Path) -> list[GroundTruthImage]:
         raise DatasetError(f"{npz_path}: S has shape {joints.shape}, expected (N, 17, 4)")
     by_name = {n: joints[i] for i, n in enumerate(names)}
     lenses = read_h36m_distortion(root / "cameras_used.json")
+    pitches = read_h36m_pitch(root / "cameras_used.json")
     frames = []
     with csv_path.open(newline="") as fh:
         for n, row in enumerate(csv.DictReader(fh), 2):
@@ -59,9 +66,9 @@ def read_h36m(root: str | Path) -> list[GroundTruthImage]:
             person = GroundTruthPerson(torso_xyz=torso, centre_xyz=root_xyz, box=None, category="person",
                                        extra={"torso_source": "thorax" if s is not None else "root",
                                               "joints": None if s is None else s[:, :3]})
-            lens = lenses.get(f"{row.get('subject_or_seq')}_{row.get('camera_or_split')}")
+            key = f"{row.get('subject_or_seq')}_{row.get('camera_or_split')}"
             frames.append(GroundTruthImage("h36m", img, w, h, fx, fy, cx, cy, [person], single_person=True,
-                                           distortion=lens))
+                                           distortion=lenses.get(key), pitch_deg=pitches.get(key)))
     return frames
 
 
@@ -78,4 +85,23 @@ def read_h36m_distortion(path: Path) -> dict[str, Distortion]:
         return out
     except (OSError, ValueError, KeyError, TypeError, AttributeError, CameraError) as exc:
         raise DatasetError(f"{path}: cannot read each camera's k [k1, k2, k3] and p [p1, p2] "
+                           f"({type(exc).__name__}: {exc})") from None
+
+
+def read_h36m_pitch(path: Path) -> dict[str, float]:
+    """"SUBJECT_CAMERA" -> camera pitch below the horizon, degrees, from each camera's R in
+    cameras_used.json; {} without the file, a camera without R left out."""
+    if not path.exists():
+        return {}
+    try:
+        cams = json.loads(path.read_text(encoding="utf-8"))
+        out = {}
+        for key, cam in cams.items():
+            if "R" not in cam:
+                continue
+            r = np.asarray(cam["R"], dtype=float).reshape(3, 3)
+            out[str(key)] = float(np.degrees(np.arcsin(np.clip(-r[2, 2], -1.0, 1.0))))
+        return out
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise DatasetError(f"{path}: cannot read each camera's R (3x3, row-major) "
                            f"({type(exc).__name__}: {exc})") from None

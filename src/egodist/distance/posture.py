@@ -1,0 +1,157 @@
+"""Posture from 2D keypoints: standing, seated, crouching, bending or unknown, with the evidence.
+
+A height or leg cue assumes an upright body: a seated person's thighs point at the camera or lie
+level, a crouching one's legs fold, and every such segment then reads too far (by +50..110% on
+real people). The classifier looks at the pose in a level view (egodist.distance.pitch, when the
+camera's pitch is known; else the image as it is) where the world's vertical is the image's, and
+measures, in units of the length each segment would have at the torso's scale (the priors' ratios
+of the segment to shoulder-hip):
+
+* ``thigh_drop``, ``shank_drop``: the vertical image extent of thigh and shank (the more upright
+  side). Standing, both are about 1 (a walking stride still leaves one leg near 1); a seated
+  person's thigh lies level or points at the camera (near 0) over a vertical shank; a crouching or
+  kneeling one folds the shank as well.
+* ``leg_drop``: hip to ankle, vertically, in torso lengths (standing ~1.7, on a chair ~0.8, a
+  squat's hips sit near the heels).
+* ``torso_tilt_deg``: the hips -> shoulders axis against the vertical. Bending forward (or
+  sideways) tilts it; a torso can lean toward the camera by as much as it is seen to lean across,
+  and then every torso segment is shortened by an unknown amount.
+* ``torso_leg_ratio``: the torso's scale against straight legs' (1 when upright; a torso bent
+  toward the camera keeps its direction but loses length).
+* ``knee_angle_deg``, ``hip_angle_deg``: the straighter side's angles in the image (evidence only).
+
+Decision (first that holds): no shoulder or no hip: unknown; legs seen and not upright (thigh_drop <
+0.6): crouching when the legs fold too (knee angle < 110 degrees, or 0 <= leg_drop < 0.55), else seated; a
+vertical thigh over a folded shank (kneeling): crouching; torso tilted >= 30 degrees, or shortened
+against straight legs (ratio < 0.75): bending; legs upright: standing; no legs seen: unknown (or
+bending, by the torso alone). Thresholds are geometric (a segment 53 degrees off the vertical has a
+drop of 0.6), not fitted to the benchmark.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from egodist.distance import priors as P
+from egodist.distance.measure import DEFAULT_MIN_SCORE
+from egodist.pose.base import KP, Pose
+
+Posture = Literal["standing", "seated", "crouching", "bending", "unknown"]
+POSTURES: tuple[Posture, ...] = ("standing", "seated", "crouching", "bending", "unknown")
+
+UPRIGHT_DROP = 0.6  # a segment within ~53 degrees of the vertical
+FOLDED_SHANK_DROP = 0.5
+FOLDED_KNEE_DEG = 110.0
+SQUAT_LEG_DROP = 0.55  # hips within ~0.27 m of the ankles, vertically, for a 0.49 m torso
+BEND_TILT_DEG = 30.0
+BEND_RATIO = 0.75
+# The cues an upright body is needed for: refused for seated and crouching people.
+LEG_CUES = ("hip_knee", "knee_ankle", "ear_ankle")
+TORSO_CUES = ("ear_torso", "shoulder_hip", "ear_hip")
+# A bent torso's extra log-SD: as much out of the image plane as across it, -log cos(tilt), at most this.
+MAX_BEND_LOG_SD = 0.5
+
+
+@dataclass(frozen=True)
+class PostureResult:
+    """The posture, the numbers it was read from (JSON-ready), and what it does to the cues."""
+
+    posture: Posture
+    evidence: dict[str, float | None] = field(default_factory=dict)
+    bend_log_sd: float = 0.0  # extra log-SD for the torso cues (a bent torso's unknown foreshortening)
+
+    @property
+    def upright_legs(self) -> bool:
+        """False where the leg and height cues must not be used."""
+        return self.posture not in ("seated", "crouching")
+
+    def refusal(self, cue: str) -> str | None:
+        """Why this cue is not used for this posture, or None."""
+        if cue in LEG_CUES and not self.upright_legs:
+            return f"refused: {self.posture} posture (legs not upright), not a standing length"
+        return None
+
+    def to_dict(self) -> dict[str, object]:
+        return {"posture": self.posture, **{k: (None if v is None else round(v, 3)) for k, v in self.evidence.items()}}
+
+
+def _angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    """Angle at b between b->a and b->c, degrees."""
+    u, v = a - b, c - b
+    n = float(np.hypot(*u) * np.hypot(*v))
+    if n <= 0:
+        return math.nan
+    return math.degrees(math.acos(max(-1.0, min(1.0, float(u @ v) / n))))
+
+
+def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> PostureResult:
+    """The posture of one pose (pixels of a pinhole camera, best in the level view)."""
+    xy = np.asarray(pose.keypoints, dtype=float)
+    ok = pose.visible(min_score)
+
+    def mid(*names: str) -> np.ndarray | None:
+        seen = [KP[n] for n in names if ok[KP[n]]]
+        return xy[seen].mean(axis=0) if seen else None
+
+    sh, hip = mid("left_shoulder", "right_shoulder"), mid("left_hip", "right_hip")
+    if sh is None or hip is None:
+        return PostureResult("unknown", {"torso_tilt_deg": None})
+    v = sh - hip
+    torso_px = float(np.hypot(*v))
+    if torso_px < 1.0:
+        return PostureResult("unknown", {"torso_tilt_deg": None})
+    tilt = math.degrees(math.atan2(abs(float(v[0])), -float(v[1])))  # 0 upright, 90 level, 180 upside down
+    torso_m = P.PRIORS["shoulder_hip"].length_m
+    thigh_px = torso_px * P.PRIORS["hip_knee"].length_m / torso_m  # each segment at the torso's scale
+    shank_px = torso_px * P.PRIORS["knee_ankle"].length_m / torso_m
+    thigh_drop = shank_drop = leg_drop = knee_angle = hip_angle = None
+    leg_scale = None
+    for side in ("left", "right"):
+        h, k, a, s = (KP[f"{side}_{n}"] for n in ("hip", "knee", "ankle", "shoulder"))
+        if not (ok[h] and ok[k]):
+            continue
+        td = float(xy[k, 1] - xy[h, 1]) / thigh_px
+        if thigh_drop is None or td > thigh_drop:
+            thigh_drop = td
+            hip_angle = _angle(xy[s], xy[h], xy[k]) if ok[s] else None
+        if ok[a]:
+            sd = float(xy[a, 1] - xy[k, 1]) / shank_px
+            ld = float(xy[a, 1] - xy[h, 1]) / torso_px
+            if shank_drop is None or sd > shank_drop:
+                shank_drop, knee_angle = sd, _angle(xy[h], xy[k], xy[a])
+            leg_drop = ld if leg_drop is None else max(leg_drop, ld)
+            # Scale of a straight leg (pixels per metre of thigh + shank), against the torso's.
+            if td >= UPRIGHT_DROP and sd >= UPRIGHT_DROP:
+                leg_m = P.PRIORS["hip_knee"].length_m + P.PRIORS["knee_ankle"].length_m
+                ls = (float(np.hypot(*(xy[k] - xy[h]))) + float(np.hypot(*(xy[a] - xy[k])))) / leg_m
+                leg_scale = ls if leg_scale is None else max(leg_scale, ls)
+    ratio = None if leg_scale is None else (torso_px / torso_m) / leg_scale
+    evidence: dict[str, float | None] = {
+        "torso_tilt_deg": tilt, "thigh_drop": thigh_drop, "shank_drop": shank_drop, "leg_drop": leg_drop,
+        "torso_leg_ratio": ratio, "knee_angle_deg": knee_angle, "hip_angle_deg": hip_angle}
+    # A torso leaning across the image may lean as far toward the camera; one shortened against
+    # straight legs has lost that much length.
+    bend = 0.0
+    if tilt >= BEND_TILT_DEG:
+        bend = -math.log(max(math.cos(math.radians(min(tilt, 89.0))), 1e-3))
+    if ratio is not None and ratio < BEND_RATIO:
+        bend = max(bend, -math.log(ratio))
+    bend = min(bend, MAX_BEND_LOG_SD)
+    bent = bend > 0
+    if thigh_drop is not None and thigh_drop < UPRIGHT_DROP:
+        # Folded: the knee bent hard, or the hips down near the feet (legs raised above the hips, as
+        # on a person sitting on the floor, are seated, not folded).
+        folded = (knee_angle is not None and knee_angle < FOLDED_KNEE_DEG) or \
+                 (leg_drop is not None and 0 <= leg_drop < SQUAT_LEG_DROP)
+        return PostureResult("crouching" if folded else "seated", evidence, bend)
+    if shank_drop is not None and shank_drop < FOLDED_SHANK_DROP:  # upright thigh, shank level: kneeling
+        return PostureResult("crouching", evidence, bend)
+    if bent:
+        return PostureResult("bending", evidence, bend)
+    if thigh_drop is not None:
+        return PostureResult("standing", evidence, 0.0)
+    return PostureResult("unknown", evidence, 0.0)
