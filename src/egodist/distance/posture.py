@@ -21,7 +21,8 @@ of the segment to shoulder-hip):
 * ``knee_angle_deg``, ``hip_angle_deg``: the straighter side's angles in the image (evidence only).
 
 Decision (first that holds): no shoulder or no hip: unknown; legs seen and not upright (thigh_drop <
-0.6): crouching when the legs fold too (knee angle < 110 degrees, or 0 <= leg_drop < 0.55), else seated; a
+0.6): crouching when the legs fold too (a knee angle < 110 degrees with its thigh seen at >= 0.6 of
+its length, or 0 <= leg_drop < 0.55), else seated; a
 vertical thigh over a folded shank (kneeling): crouching; torso tilted >= 30 degrees, or shortened
 against straight legs (ratio < 0.75): bending; legs upright: standing; no legs seen: unknown (or
 bending, by the torso alone). Thresholds are geometric (a segment 53 degrees off the vertical has a
@@ -110,6 +111,7 @@ def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> PostureResult:
     shank_px = torso_px * P.PRIORS["knee_ankle"].length_m / torso_m
     thigh_drop = shank_drop = leg_drop = knee_angle = hip_angle = None
     leg_scale = None
+    side_on_fold = False  # a knee bent hard with its thigh seen at length (not turned toward the camera)
     for side in ("left", "right"):
         h, k, a, s = (KP[f"{side}_{n}"] for n in ("hip", "knee", "ankle", "shoulder"))
         if not (ok[h] and ok[k]):
@@ -121,8 +123,11 @@ def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> PostureResult:
         if ok[a]:
             sd = float(xy[a, 1] - xy[k, 1]) / shank_px
             ld = float(xy[a, 1] - xy[h, 1]) / torso_px
+            angle = _angle(xy[h], xy[k], xy[a])
             if shank_drop is None or sd > shank_drop:
-                shank_drop, knee_angle = sd, _angle(xy[h], xy[k], xy[a])
+                shank_drop, knee_angle = sd, angle
+            thigh_len = float(np.hypot(*(xy[k] - xy[h]))) / thigh_px
+            side_on_fold |= bool(angle < FOLDED_KNEE_DEG and thigh_len >= UPRIGHT_DROP)
             leg_drop = ld if leg_drop is None else max(leg_drop, ld)
             # Scale of a straight leg (pixels per metre of thigh + shank), against the torso's.
             if td >= UPRIGHT_DROP and sd >= UPRIGHT_DROP:
@@ -145,8 +150,7 @@ def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> PostureResult:
     if thigh_drop is not None and thigh_drop < UPRIGHT_DROP:
         # Folded: the knee bent hard, or the hips down near the feet (legs raised above the hips, as
         # on a person sitting on the floor, are seated, not folded).
-        folded = (knee_angle is not None and knee_angle < FOLDED_KNEE_DEG) or \
-                 (leg_drop is not None and 0 <= leg_drop < SQUAT_LEG_DROP)
+        folded = side_on_fold or (leg_drop is not None and 0 <= leg_drop < SQUAT_LEG_DROP)
         return PostureResult("crouching" if folded else "seated", evidence, bend)
     if shank_drop is not None and shank_drop < FOLDED_SHANK_DROP:  # upright thigh, shank level: kneeling
         return PostureResult("crouching", evidence, bend)

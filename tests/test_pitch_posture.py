@@ -1,0 +1,311 @@
+"""Camera pitch (egodist.distance.pitch) and posture (egodist.distance.posture) on projected 3D
+skeletons of ANSUR II proportions (tests/skeletons.py) with known truth, and on Human3.6M when the
+shared data is there.
+
+A pitched camera is a level camera's points rotated by egodist.geometry (REP 103, down positive):
+the same body at the same place, seen by a camera looking down. Postures are built joint by joint
+in the body's sagittal plane from the same segment lengths (seated on a chair, squatting, bent
+forward), so nothing here comes from the estimator's priors."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from egodist.camera import CameraError, CameraModel
+from egodist.cli.main import main
+from egodist.distance.fused import fused_distance
+from egodist.distance.pitch import level_points, world_down
+from egodist.distance.posture import classify
+from egodist.estimator import Estimator, people_from_poses
+from egodist.eval import data_root
+from egodist.geometry import floor_to_camera, optical_to_rep
+from egodist.pose.base import KP
+from egodist.profile import load_profile, save_profile
+from egodist.results import CSV_COLUMNS, ImageResult
+from skeletons import MEAN_BODY, Body, place, pose_of, project, random_body, seated, standing, torso_depth
+
+W, H = 1280, 720
+K = dict(fx=1000.0, fy=1000.0, cx=639.5, cy=359.5)
+CAM = CameraModel.from_intrinsics(1000.0, W, H, cx=639.5, cy=359.5)
+LEGS = [KP[n] for n in KP if n.endswith(("hip", "knee", "ankle"))]
+
+
+def pitched(points_level: np.ndarray, pitch_deg: float) -> np.ndarray:
+    """Camera-frame points of a camera at the same place pitched down by ``pitch_deg``."""
+    return floor_to_camera(optical_to_rep(points_level), None, pitch_deg)
+
+
+def folded(body: Body = MEAN_BODY, shank_deg: float = 0.0, thigh_deg: float = 0.0, torso_deg: float = 0.0,
+           seat: float | None = None) -> np.ndarray:
+    """(17, 3) body-frame points (x left, y up, z forward) with each segment turned forward from the
+    vertical by its angle, about the joint below it: shank about the ankle, thigh about the knee,
+    the upper body (a rigid copy of the standing one) about the hips. All zero: ``standing``."""
+    p = standing(body)
+    up = np.array([0.0, 1.0, 0.0])
+    rot = lambda deg: np.array([0.0, math.cos(math.radians(deg)), math.sin(math.radians(deg))])  # noqa: E731
+    hips0 = p[[KP["left_hip"], KP["right_hip"]]].mean(axis=0)
+    upper = [KP[n] for n in KP if not n.endswith(("hip", "knee", "ankle"))]
+    t = math.radians(torso_deg)
+    r = np.array([[1, 0, 0], [0, math.cos(t), -math.sin(t)], [0, math.sin(t), math.cos(t)]])
+    out = p.copy()
+    for side in ("left", "right"):
+        a, k, h = (KP[f"{side}_{n}"] for n in ("ankle", "knee", "hip"))
+        out[k] = out[a] + body.shank * rot(shank_deg)
+        out[h] = out[k] + body.thigh * rot(thigh_deg)
+    hips = out[[KP["left_hip"], KP["right_hip"]]].mean(axis=0)
+    if seat is not None:  # the hips at seat height (the legs follow from the angles)
+        out[:, 1] += seat - hips[1]
+        hips = out[[KP["left_hip"], KP["right_hip"]]].mean(axis=0)
+    out[upper] = (p[upper] - hips0) @ r.T + hips
+    assert up @ rot(0) == 1.0
+    return out
+
+
+def squat(body: Body = MEAN_BODY) -> np.ndarray:
+    return folded(body, shank_deg=45, thigh_deg=-100, torso_deg=35)
+
+
+def bent(body: Body = MEAN_BODY, deg: float = 60) -> np.ndarray:
+    return folded(body, torso_deg=deg)
+
+
+def spread(out) -> float:
+    logs = [math.log(c["depth_m"]) for c in out.cues]
+    return float(np.std(logs))
+
+
+# --- camera pitch ----------------------------------------------------------------------------------
+
+
+def test_level_points_are_what_a_level_camera_sees():
+    lvl = place(standing(), 0.4, 4.0, yaw_deg=30, camera_height=1.5)
+    for pitch in (-15.0, 10.0, 35.0):
+        seen = project(pitched(lvl, pitch), **K)
+        assert level_points(seen, pitch, (1000.0, 1000.0, 639.5, 359.5)) == pytest.approx(project(lvl, **K), abs=1e-6)
+    # The world's down in the pitched optical frame, as egodist.geometry has it.
+    assert world_down(12.0) == pytest.approx(pitched(np.array([[0.0, 1.0, 0.0]]), 12.0)[0], abs=1e-12)
+
+
+@pytest.mark.parametrize("pitch", [0.0, None])
+def test_pitch_zero_or_unknown_is_the_level_camera(pitch):
+    """Pitch 0 reproduces the estimator without a pitch, to rounding, cue by cue."""
+    rng = np.random.default_rng(3)
+    for pts in (place(standing(random_body(rng)), 0.5, 6.0, yaw_deg=40), place(seated(), -0.3, 4.0)):
+        pose = pose_of(pts, noise_px=1.0, rng=rng)
+        base = fused_distance(pose, CAM)
+        got = fused_distance(pose, replace(CAM, pitch_deg=pitch))
+        assert got.depth_m == pytest.approx(base.depth_m, rel=1e-9)
+        assert got.interval68_m == pytest.approx(base.interval68_m, rel=1e-9)
+        assert [c["depth_m"] for c in got.cues] == pytest.approx([c["depth_m"] for c in base.cues], rel=1e-6)
+
+
+@pytest.mark.parametrize("pitch", [10.0, 20.0, 35.0])
+def test_pitched_camera_cues_agree_and_match_the_truth(pitch):
+    """Random ANSUR II people below a camera looking down: with the pitch given every cue's depth is
+    the torso point's (each cue's ratio to the truth is the one a level camera gets for that body),
+    the cues agree better and each is nearer the truth than without the pitch, and the fused depth
+    is what a level camera would give (the priors' own bias on these bodies, test_fusion, aside)."""
+    rng = np.random.default_rng(int(pitch))
+    err_on, err_off, sp_on, sp_off, cue_on, cue_off = [], [], [], [], [], []
+    for _ in range(40):
+        body = random_body(rng)
+        z, x, yaw = rng.uniform(2.5, 10), rng.uniform(-1, 1), rng.uniform(-60, 60)
+        lvl = place(standing(body), x, z, yaw_deg=yaw, camera_height=1.6)
+        pts = pitched(lvl, pitch)
+        truth, truth_lvl = torso_depth(pts), torso_depth(lvl)
+        off = fused_distance(pose_of(pts, **K), CAM)
+        on = fused_distance(pose_of(pts, **K), replace(CAM, pitch_deg=pitch))
+        level = fused_distance(pose_of(lvl, **K), CAM)
+        ratio = lambda out, t: {c["cue"]: c["depth_m"] / t for c in out.cues}  # noqa: E731
+        want = ratio(level, truth_lvl)
+        for cue, r in ratio(on, truth).items():
+            # Only the body's own depth relief (a knee 2 cm forward, the ear beside the neck) differs.
+            assert r == pytest.approx(want[cue], rel=0.02), cue
+        as_level = level.depth_m / truth_lvl
+        err_on.append(abs(on.depth_m / truth - as_level))
+        err_off.append(abs(off.depth_m / truth - as_level))
+        cue_on += [abs(math.log(c["depth_m"] / truth)) for c in on.cues]
+        cue_off += [abs(math.log(c["depth_m"] / truth)) for c in off.cues]
+        sp_on.append(spread(on))
+        sp_off.append(spread(off))
+    assert np.mean(sp_on) < np.mean(sp_off)
+    assert np.mean(cue_on) < np.mean(cue_off)
+    assert max(err_on) < 0.005 < np.mean(err_off)
+
+
+def test_pitch_reaches_the_camera_from_every_way_in(tmp_path):
+    assert Estimator(CAM, pitch_deg=10).camera_for(W, H).pitch_deg == 10.0
+    assert Estimator(replace(CAM, pitch_deg=5.0)).camera_for(W // 2, H // 2).pitch_deg == 5.0  # kept when scaled
+    assert Estimator(CAM).camera_for(W, H).pitch_deg is None
+    prof = tmp_path / "cam.json"
+    save_profile(replace(CAM, pitch_deg=12.5), prof)
+    assert load_profile(prof).pitch_deg == 12.5
+    save_profile(CAM, prof)
+    assert "pitch_deg" not in json.loads(prof.read_text()) and load_profile(prof).pitch_deg is None
+    for bad in (90.0, -91.0, math.nan):
+        with pytest.raises(CameraError, match="pitch"):
+            replace(CAM, pitch_deg=bad)
+
+
+def test_cli_pitch_sets_the_distance_camera(tmp_path):
+    """``--pitch`` goes to the distances (and the record's camera says so), not only to the scene."""
+    from test_scene_cli import openpose_json
+
+    lvl = place(standing(), 0.3, 4.0, camera_height=1.6)
+    pts = pitched(lvl, 20.0)
+    kp = tmp_path / "kp"
+    kp.mkdir()
+    (kp / "f_keypoints.json").write_text(json.dumps(openpose_json([pose_of(pts, **K)])))
+    depth = {}
+    for flags in ((), ("--pitch", "20")):
+        out = tmp_path / f"out{len(flags)}.jsonl"
+        assert main(["estimate", "--keypoints", str(kp), "--image-size", f"{W}x{H}", "--K", "1000,1000,639.5,359.5",
+                     "--out", str(out), "--quiet", *flags]) == 0
+        rec = json.loads(out.read_text())
+        assert rec["camera"]["pitch_deg"] == (20.0 if flags else None)
+        depth[bool(flags)] = rec["people"][0]["depth_m"]
+    truth = torso_depth(pts)
+    assert abs(depth[True] - truth) < abs(depth[False] - truth)
+
+
+def test_human36m_pitch_is_the_cameras_and_helps():
+    """The four Human3.6M frames: the pitch read from each camera's R is the one its 3D joints show
+    for the subject standing still, and giving it brings the fused cues (on the set's own 2D joints)
+    nearer the thorax depth."""
+    root = data_root() / "h36m"
+    if not (root / "cameras_used.json").exists():
+        pytest.skip(f"no Human3.6M data at {root}")
+    from egodist.eval.h36m import read_h36m
+    from egodist.pose.base import Pose
+
+    frames = read_h36m(root)
+    assert all(f.pitch_deg is not None and 10 < f.pitch_deg < 13 for f in frames)
+    s1 = next(f for f in frames if f.name.startswith("S1_"))
+    j = s1.people[0].extra["joints"]
+    up = j[10] - (j[3] + j[6]) / 2  # ankles -> head
+    assert math.degrees(math.asin(-up[2] / np.linalg.norm(up))) == pytest.approx(s1.pitch_deg, abs=1.5)
+    err = {True: [], False: []}
+    for f in frames:
+        j = f.people[0].extra["joints"]
+        if f.name.startswith("S5_"):
+            continue  # seated on the floor: not an upright body
+        # Human3.6M's 17 joints -> COCO-17 (the head joint stands in for the ears, the thorax's sides
+        # for the shoulders: only the vertical segments matter here).
+        pts = np.full((17, 3), np.nan)
+        for coco, h36 in (("left_hip", 4), ("right_hip", 1), ("left_knee", 5), ("right_knee", 2),
+                          ("left_ankle", 6), ("right_ankle", 3), ("left_shoulder", 11), ("right_shoulder", 14)):
+            pts[KP[coco]] = j[h36]
+        scores = np.where(np.isfinite(pts).all(axis=1), 0.9, 0.0)
+        pose = Pose(np.nan_to_num(project(np.nan_to_num(pts, nan=1.0), fx=f.fx, fy=f.fy, cx=f.cx, cy=f.cy)),
+                    scores, None, 0.9)
+        truth = float(np.mean(j[[11, 14], 2]))  # the shoulders' depth: the torso point of these keypoints
+        for on in (True, False):
+            out = fused_distance(pose, f.camera(distortion=False, pitch=on))
+            err[on].append(abs(out.depth_m - truth) / truth)
+    assert np.mean(err[True]) < np.mean(err[False])
+
+
+# --- posture -------------------------------------------------------------------------------------
+
+
+def test_standing_people_are_standing_and_unaffected():
+    rng = np.random.default_rng(11)
+    for _ in range(60):
+        pts = place(folded(random_body(rng), shank_deg=rng.uniform(-15, 15), thigh_deg=rng.uniform(-20, 20)),
+                    rng.uniform(-1, 1), rng.uniform(3, 15), yaw_deg=rng.uniform(-90, 90))
+        pose = pose_of(pts, noise_px=1.0, rng=rng)
+        out = fused_distance(pose, CAM)
+        assert out.posture == "standing", out.posture_evidence
+        assert not any(c.get("rejected", "").startswith("refused") for c in out.cues)
+        assert not any("bent torso" in c.get("note", "") or "thigh nearer" in c.get("note", "") for c in out.cues)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 30.0])
+def test_seated_person_leg_and_height_cues_are_refused(yaw):
+    """On a chair facing the camera the thighs point at it: the thigh and the standing height are
+    refused with the posture named; the shank, upright and seen whole, stays, down-weighted (it is
+    a thigh length nearer than the torso)."""
+    for z in (3.0, 6.0):
+        pts = place(folded(shank_deg=0, thigh_deg=-90, seat=0.45), 0.2, z, yaw_deg=yaw)
+        out = fused_distance(pose_of(pts), CAM)
+        assert out.posture == "seated", out.posture_evidence
+        cues = {c["cue"]: c for c in out.cues}
+        assert not cues["hip_knee"]["used"] and cues["hip_knee"]["rejected"].startswith("refused: seated")
+        assert "ear_ankle" not in cues or not cues["ear_ankle"]["used"]
+        assert "thigh nearer or farther" in cues["knee_ankle"]["note"]
+        truth = torso_depth(pts)
+        assert out.interval95_m[0] <= truth <= out.interval95_m[1]
+        assert abs(out.depth_m - truth) / truth < 0.08  # the torso's known prior bias (test_fusion)
+
+
+def test_crouching_person_has_every_leg_cue_refused():
+    pts = place(squat(), 0.0, 5.0, yaw_deg=90)  # side on: the fold is in the image
+    out = fused_distance(pose_of(pts, missing=("right_ear", "right_eye")), CAM)
+    assert out.posture == "crouching", out.posture_evidence
+    legs = [c for c in out.cues if c["cue"] in ("hip_knee", "knee_ankle", "ear_ankle")]
+    assert legs and all(not c["used"] and c["rejected"].startswith("refused: crouching") for c in legs
+                        if c["depth_m"] > torso_depth(pts) * 1.43)
+
+
+def test_bending_widens_the_interval():
+    for z in (4.0, 8.0):
+        up = fused_distance(pose_of(place(standing(), 0.0, z, yaw_deg=90), missing=("right_ear",)), CAM)
+        pts = place(bent(deg=60), 0.0, z, yaw_deg=90)
+        out = fused_distance(pose_of(pts, missing=("right_ear",)), CAM)
+        assert up.posture == "standing" and out.posture == "bending", out.posture_evidence
+        assert out.posture_evidence["torso_tilt_deg"] == pytest.approx(60, abs=3)
+        width = lambda o: math.log(o.interval68_m[1] / o.interval68_m[0])  # noqa: E731
+        assert width(out) > width(up)
+        torso = {c["cue"]: c for c in out.cues}["shoulder_hip"]
+        assert "bent torso" in torso["note"]
+        assert out.interval95_m[0] <= torso_depth(pts) <= out.interval95_m[1]
+
+
+def test_posture_unknown_without_torso_and_classify_is_pure():
+    pose = pose_of(place(standing(), 0.0, 5.0), missing=("left_hip", "right_hip"))
+    assert classify(pose).posture == "unknown"
+    assert classify(pose_of(place(standing(), 0.0, 5.0), missing=tuple(n for n in KP if "knee" in n
+                                                                      or "ankle" in n))).posture == "unknown"
+
+
+def test_posture_in_the_outputs():
+    pts = place(folded(thigh_deg=-90, seat=0.45), 0.0, 4.0)
+    p = people_from_poses([pose_of(pts)], CAM)[0]
+    d = p.to_dict()
+    assert d["posture"] == "seated" and d["posture_evidence"]["thigh_drop"] < 0.6
+    res = ImageResult("x.png", W, H, [p], camera=CAM)
+    row = dict(zip(CSV_COLUMNS, res.csv_rows()[0]))
+    assert CSV_COLUMNS[-1] == "posture" and row["posture"] == "seated"
+    paper = people_from_poses([pose_of(pts)], CAM, method="paper")[0]
+    assert paper.posture is None  # the paper's cue reads no posture
+
+
+def test_human36m_seated_subject():
+    """S5 sits on the floor, leaning back, a leg raised: seated, its torso cues widened, and the fused
+    depth within the documented error (docs/accuracy.md: +7.8% level, +7.3% with the pitch)."""
+    root = data_root() / "h36m"
+    if not (root / "people.csv").exists():
+        pytest.skip(f"no Human3.6M data at {root}")
+    from egodist.eval.h36m import read_h36m
+    from egodist.pose.base import Pose
+
+    f = next(f for f in read_h36m(root) if f.name.startswith("S5_"))
+    j = f.people[0].extra["joints"]
+    pts = np.full((17, 3), np.nan)
+    for coco, h36 in (("left_hip", 4), ("right_hip", 1), ("left_knee", 5), ("right_knee", 2), ("left_ankle", 6),
+                      ("right_ankle", 3), ("left_shoulder", 11), ("right_shoulder", 14)):
+        pts[KP[coco]] = j[h36]
+    scores = np.where(np.isfinite(pts).all(axis=1), 0.9, 0.0)
+    pose = Pose(project(np.nan_to_num(pts, nan=1.0), fx=f.fx, fy=f.fy, cx=f.cx, cy=f.cy), scores, None, 0.9)
+    out = fused_distance(pose, f.camera(distortion=False, pitch=True))
+    # Knees up over the feet on the floor: seated or crouching (MoveNet's keypoints read seated), both
+    # legs-not-upright postures with the same rules.
+    assert out.posture in ("seated", "crouching"), out.posture_evidence
+    truth = float(np.mean(j[[11, 14], 2]))
+    assert abs(out.depth_m - truth) / truth < 0.15
+    assert out.interval95_m[0] <= truth <= out.interval95_m[1]
