@@ -285,27 +285,34 @@ def test_posture_in_the_outputs():
     assert paper.posture is None  # the paper's cue reads no posture
 
 
-def test_human36m_seated_subject():
-    """S5 sits on the floor, leaning back, a leg raised: seated, its torso cues widened, and the fused
-    depth within the documented error (docs/accuracy.md: +7.8% level, +7.3% with the pitch)."""
-    root = data_root() / "h36m"
-    if not (root / "people.csv").exists():
-        pytest.skip(f"no Human3.6M data at {root}")
+def test_human36m_real_poses_pitch_and_posture(shared_data, movenet):
+    """MoveNet on the four real Human3.6M frames, as the benchmark runs them: S5 (on the floor,
+    leaning back, a leg raised) reads seated, her standing height is not used and her torso cues are
+    widened; the standing three read standing; giving each camera's pitch brings the three standing
+    people nearer (docs/accuracy.md: MARE 6.0% -> 4.5%, S5 +7.8% -> +7.3%)."""
     from egodist.eval.h36m import read_h36m
-    from egodist.pose.base import Pose
+    from egodist.sources.images import read_image
 
-    f = next(f for f in read_h36m(root) if f.name.startswith("S5_"))
-    j = f.people[0].extra["joints"]
-    pts = np.full((17, 3), np.nan)
-    for coco, h36 in (("left_hip", 4), ("right_hip", 1), ("left_knee", 5), ("right_knee", 2), ("left_ankle", 6),
-                      ("right_ankle", 3), ("left_shoulder", 11), ("right_shoulder", 14)):
-        pts[KP[coco]] = j[h36]
-    scores = np.where(np.isfinite(pts).all(axis=1), 0.9, 0.0)
-    pose = Pose(project(np.nan_to_num(pts, nan=1.0), fx=f.fx, fy=f.fy, cx=f.cx, cy=f.cy), scores, None, 0.9)
-    out = fused_distance(pose, f.camera(distortion=False, pitch=True))
-    # Knees up over the feet on the floor: seated or crouching (MoveNet's keypoints read seated), both
-    # legs-not-upright postures with the same rules.
-    assert out.posture in ("seated", "crouching"), out.posture_evidence
-    truth = float(np.mean(j[[11, 14], 2]))
-    assert abs(out.depth_m - truth) / truth < 0.15
-    assert out.interval95_m[0] <= truth <= out.interval95_m[1]
+    root = shared_data / "h36m"
+    if not (root / "cameras_used.json").exists():
+        pytest.skip(f"no Human3.6M data at {root}")
+    err = {True: {}, False: {}}
+    for f in read_h36m(root):
+        pose = max(movenet(read_image(f.image_path)), key=lambda p: p.score)
+        truth = f.people[0].depth_m
+        for on in (True, False):
+            p = people_from_poses([pose], f.camera(pitch=on))[0]
+            err[on][f.name[:2]] = (p.depth_m - truth) / truth
+            if f.name.startswith("S5_"):
+                assert p.posture == "seated", p.posture_evidence
+                cues = {c["cue"]: c for c in p.cues}
+                assert "ear_ankle" not in cues or not cues["ear_ankle"]["used"]
+                assert "bent torso" in cues["shoulder_hip"]["note"]
+                assert p.interval68_m[0] <= truth <= p.interval68_m[1]
+            else:
+                assert p.posture == "standing", p.posture_evidence
+    assert abs(err[True]["S5"]) < 0.10 and abs(err[False]["S5"]) < 0.10  # before posture: +17%
+    for s in ("S1", "S7"):  # S8, within 1%, changes little either way
+        assert abs(err[True][s]) < abs(err[False][s])
+    mare = {on: np.mean(np.abs(list(e.values()))) for on, e in err.items()}
+    assert mare[True] < mare[False] < 0.07 and mare[True] < 0.055
