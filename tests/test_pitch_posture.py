@@ -5,7 +5,7 @@ shared data is there.
 A pitched camera is a level camera's points rotated by egodist.geometry (REP 103, down positive):
 the same body at the same place, seen by a camera looking down. Postures are built joint by joint
 in the body's sagittal plane from the same segment lengths (seated on a chair, squatting, bent
-forward), so nothing here comes from the estimator's priors."""
+forward: tests/postures.py), so nothing here comes from the estimator's priors."""
 
 from __future__ import annotations
 
@@ -23,47 +23,16 @@ from egodist.distance.pitch import level_points, world_down
 from egodist.distance.posture import classify
 from egodist.estimator import Estimator, people_from_poses
 from egodist.eval import data_root
-from egodist.geometry import floor_to_camera, optical_to_rep
 from egodist.pose.base import KP
 from egodist.profile import load_profile, save_profile
 from egodist.results import CSV_COLUMNS, ImageResult
+from postures import POSTURE_MAKERS, folded, pitched
 from skeletons import MEAN_BODY, Body, place, pose_of, project, random_body, seated, standing, torso_depth
 
 W, H = 1280, 720
 K = dict(fx=1000.0, fy=1000.0, cx=639.5, cy=359.5)
 CAM = CameraModel.from_intrinsics(1000.0, W, H, cx=639.5, cy=359.5)
 LEGS = [KP[n] for n in KP if n.endswith(("hip", "knee", "ankle"))]
-
-
-def pitched(points_level: np.ndarray, pitch_deg: float) -> np.ndarray:
-    """Camera-frame points of a camera at the same place pitched down by ``pitch_deg``."""
-    return floor_to_camera(optical_to_rep(points_level), None, pitch_deg)
-
-
-def folded(body: Body = MEAN_BODY, shank_deg: float = 0.0, thigh_deg: float = 0.0, torso_deg: float = 0.0,
-           seat: float | None = None) -> np.ndarray:
-    """(17, 3) body-frame points (x left, y up, z forward) with each segment turned forward from the
-    vertical by its angle, about the joint below it: shank about the ankle, thigh about the knee,
-    the upper body (a rigid copy of the standing one) about the hips. All zero: ``standing``."""
-    p = standing(body)
-    up = np.array([0.0, 1.0, 0.0])
-    rot = lambda deg: np.array([0.0, math.cos(math.radians(deg)), math.sin(math.radians(deg))])  # noqa: E731
-    hips0 = p[[KP["left_hip"], KP["right_hip"]]].mean(axis=0)
-    upper = [KP[n] for n in KP if not n.endswith(("hip", "knee", "ankle"))]
-    t = math.radians(torso_deg)
-    r = np.array([[1, 0, 0], [0, math.cos(t), -math.sin(t)], [0, math.sin(t), math.cos(t)]])
-    out = p.copy()
-    for side in ("left", "right"):
-        a, k, h = (KP[f"{side}_{n}"] for n in ("ankle", "knee", "hip"))
-        out[k] = out[a] + body.shank * rot(shank_deg)
-        out[h] = out[k] + body.thigh * rot(thigh_deg)
-    hips = out[[KP["left_hip"], KP["right_hip"]]].mean(axis=0)
-    if seat is not None:  # the hips at seat height (the legs follow from the angles)
-        out[:, 1] += seat - hips[1]
-        hips = out[[KP["left_hip"], KP["right_hip"]]].mean(axis=0)
-    out[upper] = (p[upper] - hips0) @ r.T + hips
-    assert up @ rot(0) == 1.0
-    return out
 
 
 def squat(body: Body = MEAN_BODY) -> np.ndarray:
@@ -173,15 +142,13 @@ def test_cli_pitch_sets_the_distance_camera(tmp_path):
     assert abs(depth[True] - truth) < abs(depth[False] - truth)
 
 
-def test_human36m_pitch_is_the_cameras_and_helps():
-    """The four Human3.6M frames: the pitch read from each camera's R is the one its 3D joints show
-    for the subject standing still, and giving it brings the fused cues (on the set's own 2D joints)
-    nearer the thorax depth."""
+def test_human36m_pitch_is_the_cameras():
+    """The pitch read from each Human3.6M camera's R is the one its 3D joints show for the subject
+    standing still (the benchmark's effect of it: test_human36m_real_poses_pitch_and_posture)."""
     root = data_root() / "h36m"
     if not (root / "cameras_used.json").exists():
         pytest.skip(f"no Human3.6M data at {root}")
     from egodist.eval.h36m import read_h36m
-    from egodist.pose.base import Pose
 
     frames = read_h36m(root)
     assert all(f.pitch_deg is not None and 10 < f.pitch_deg < 13 for f in frames)
@@ -189,25 +156,7 @@ def test_human36m_pitch_is_the_cameras_and_helps():
     j = s1.people[0].extra["joints"]
     up = j[10] - (j[3] + j[6]) / 2  # ankles -> head
     assert math.degrees(math.asin(-up[2] / np.linalg.norm(up))) == pytest.approx(s1.pitch_deg, abs=1.5)
-    err = {True: [], False: []}
-    for f in frames:
-        j = f.people[0].extra["joints"]
-        if f.name.startswith("S5_"):
-            continue  # seated on the floor: not an upright body
-        # Human3.6M's 17 joints -> COCO-17 (the head joint stands in for the ears, the thorax's sides
-        # for the shoulders: only the vertical segments matter here).
-        pts = np.full((17, 3), np.nan)
-        for coco, h36 in (("left_hip", 4), ("right_hip", 1), ("left_knee", 5), ("right_knee", 2),
-                          ("left_ankle", 6), ("right_ankle", 3), ("left_shoulder", 11), ("right_shoulder", 14)):
-            pts[KP[coco]] = j[h36]
-        scores = np.where(np.isfinite(pts).all(axis=1), 0.9, 0.0)
-        pose = Pose(np.nan_to_num(project(np.nan_to_num(pts, nan=1.0), fx=f.fx, fy=f.fy, cx=f.cx, cy=f.cy)),
-                    scores, None, 0.9)
-        truth = float(np.mean(j[[11, 14], 2]))  # the shoulders' depth: the torso point of these keypoints
-        for on in (True, False):
-            out = fused_distance(pose, f.camera(distortion=False, pitch=on))
-            err[on].append(abs(out.depth_m - truth) / truth)
-    assert np.mean(err[True]) < np.mean(err[False])
+    assert s1.camera(pitch=True).pitch_deg == s1.pitch_deg and s1.camera().pitch_deg is None
 
 
 # --- posture -------------------------------------------------------------------------------------
@@ -316,3 +265,26 @@ def test_human36m_real_poses_pitch_and_posture(shared_data, movenet):
         assert abs(err[True][s]) < abs(err[False][s])
     mare = {on: np.mean(np.abs(list(e.values()))) for on, e in err.items()}
     assert mare[True] < mare[False] < 0.07 and mare[True] < 0.055
+
+
+def test_posture_population_is_read_and_covered():
+    """Random ANSUR II people in each posture, yaws -90..90, cameras 1-1.8 m up pitched 0-20 degrees
+    (given), 2% keypoint noise: the posture is read right for nearly all, and the 95% interval holds
+    the truth for at least 90% of each (before posture: 90% crouching, 78% bending)."""
+    rng = np.random.default_rng(21)
+    for name, make in POSTURE_MAKERS.items():
+        right = hits95 = n = 0
+        while n < 80:
+            z, pitch = rng.uniform(2.5, 12), rng.uniform(0, 20)
+            pts = pitched(place(make(rng, random_body(rng)), rng.uniform(-1.5, 1.5), z, yaw_deg=rng.uniform(-90, 90),
+                                camera_height=rng.uniform(1.0, 1.8)), pitch)
+            if (pts[:, 2] <= 0.3).any():
+                continue
+            out = fused_distance(pose_of(pts, noise_px=max(0.02 * 1000 / z * 0.77, 1.0), rng=rng, **K),
+                                 replace(CAM, pitch_deg=pitch))
+            t = torso_depth(pts)
+            right += out.posture == name
+            hits95 += out.interval95_m[0] <= t <= out.interval95_m[1]
+            n += 1
+        assert right / n >= (0.98 if name == "standing" else 0.85), name
+        assert hits95 / n >= 0.9, name

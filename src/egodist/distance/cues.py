@@ -159,13 +159,14 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: Post
 
 
 def apply_posture(cues: list[Cue], posture: PostureResult) -> list[Cue]:
-    """The cues with the posture's verdicts: for a seated or crouching person the standing height is
-    refused, and so is a thigh or shank shorter than LEG_RATIO_MIN of its length at the torso's scale
+    """The cues with the posture's verdicts: for a seated, crouching or bending person the standing
+    height is refused; for a seated or crouching one also a thigh or shank shorter than LEG_RATIO_MIN
+    of its length at the torso's scale
     (turned toward the camera or folded). A leg seen at full length (a person sitting on the floor
     with the legs out) still measures its length, but not at the torso's depth: it may lie a thigh
     length nearer or farther (``depth_offset_m``, a log-SD of offset / depth in the fusion). A bent
     torso's cues get the posture's extra log-SD."""
-    if posture.upright_legs and posture.bend_log_sd <= 0:
+    if posture.posture not in ("seated", "crouching", "bending"):
         return cues
     # The torso's scale (pixels per metre): shoulder-hip, the longest and surest torso segment, else the others.
     by_name = {c.name: c for c in cues}
@@ -173,10 +174,10 @@ def apply_posture(cues: list[Cue], posture: PostureResult) -> list[Cue]:
     scale = None if ref is None else ref.length_px / ref.length_m
     out = []
     for c in cues:
-        if c.name in LEG_CUES and not posture.upright_legs:
-            if c.name == "ear_ankle":
-                c.refused = f"refused: {posture.posture}, not a standing height"
-            elif scale is None:
+        if c.name == "ear_ankle":  # a body folded or bent is not its standing height
+            c.refused = f"refused: {posture.posture}, not a standing height"
+        elif c.name in LEG_CUES and not posture.upright_legs:
+            if scale is None:
                 c.refused = f"refused: {posture.posture}, leg direction unknown (no torso to compare)"
             elif (r := c.length_px / c.length_m / scale) < LEG_RATIO_MIN:
                 c.refused = f"refused: {posture.posture}, {r:.2f} of its length at the torso's scale (foreshortened)"

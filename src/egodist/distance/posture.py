@@ -21,7 +21,7 @@ of the segment to shoulder-hip):
 * ``knee_angle_deg``, ``hip_angle_deg``: the straighter side's angles in the image (evidence only).
 
 Decision (first that holds): no shoulder or no hip: unknown; legs seen and not upright (thigh_drop <
-0.6): crouching when the legs fold too (a knee angle < 110 degrees with its thigh seen at >= 0.6 of
+0.6): crouching when the legs fold too (a knee angle < 60 degrees with its thigh seen at >= 0.6 of
 its length, or 0 <= leg_drop < 0.55), else seated; a
 vertical thigh over a folded shank (kneeling): crouching; torso tilted >= 30 degrees, or shortened
 against straight legs (ratio < 0.75): bending; legs upright: standing; no legs seen: unknown (or
@@ -46,10 +46,10 @@ POSTURES: tuple[Posture, ...] = ("standing", "seated", "crouching", "bending", "
 
 UPRIGHT_DROP = 0.6  # a segment within ~53 degrees of the vertical
 FOLDED_SHANK_DROP = 0.5
-FOLDED_KNEE_DEG = 110.0
+FOLDED_KNEE_DEG = 60.0  # a chair bends the knee to ~90 degrees, a squat to ~30-50
 SQUAT_LEG_DROP = 0.55  # hips within ~0.27 m of the ankles, vertically, for a 0.49 m torso
 BEND_TILT_DEG = 30.0
-BEND_RATIO = 0.75
+BEND_RATIO = 0.85  # cos 32 degrees; 99.5% of standing synthetic ANSUR II people (2% keypoint noise) are above
 # The cues an upright body is needed for: refused for seated and crouching people.
 LEG_CUES = ("hip_knee", "knee_ankle", "ear_ankle")
 TORSO_CUES = ("ear_torso", "shoulder_hip", "ear_hip")
@@ -70,11 +70,6 @@ class PostureResult:
         """False where the leg and height cues must not be used."""
         return self.posture not in ("seated", "crouching")
 
-    def refusal(self, cue: str) -> str | None:
-        """Why this cue is not used for this posture, or None."""
-        if cue in LEG_CUES and not self.upright_legs:
-            return f"refused: {self.posture} posture (legs not upright), not a standing length"
-        return None
 
     def to_dict(self) -> dict[str, object]:
         return {"posture": self.posture, **{k: (None if v is None else round(v, 3)) for k, v in self.evidence.items()}}
