@@ -42,7 +42,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     print(f"pitch {args.pitch}, {args.people} people per posture, seed {args.seed}\n")
-    print("| posture | people | read as this posture | MARE | signed error | cov68 | cov95 |\n|---|---|---|---|---|---|---|")
+    print("| posture | people | read as this posture | MARE | signed error | cov68 | cov95 |")
+    print("|---|---|---|---|---|---|---|")
     for name, make in POSTURE_MAKERS.items():
         err, read, c68, c95 = [], [], [], []
         while len(err) < args.people:

@@ -174,20 +174,26 @@ def test_standing_people_are_standing_and_unaffected():
         assert not any("bent torso" in c.get("note", "") or "thigh nearer" in c.get("note", "") for c in out.cues)
 
 
-@pytest.mark.parametrize("yaw", [0.0, 30.0])
+@pytest.mark.parametrize("yaw", [0.0, 30.0, 180.0])
 def test_seated_person_leg_and_height_cues_are_refused(yaw):
     """On a chair facing the camera the thighs point at it: the thigh and the standing height are
-    refused with the posture named; the shank, upright and seen whole, stays, down-weighted (it is
-    a thigh length nearer than the torso)."""
+    refused with the posture named; the shank, upright and seen whole, stays, moved back by the
+    part of the thigh not seen across the image (forward when the person faces away: no face)."""
+    away = yaw == 180.0
     for z in (3.0, 6.0):
         pts = place(folded(shank_deg=0, thigh_deg=-90, seat=0.45), 0.2, z, yaw_deg=yaw)
-        out = fused_distance(pose_of(pts), CAM)
-        assert out.posture == "seated", out.posture_evidence
+        out = fused_distance(pose_of(pts, missing=("nose", "left_eye", "right_eye") if away else ()), CAM)
+        # From behind and above at 3 m the legs, running away from the camera, look folded: crouching,
+        # the same refusals without the shank's shift.
+        assert out.posture == "seated" or (away and z == 3.0 and out.posture == "crouching"), out.posture_evidence
         cues = {c["cue"]: c for c in out.cues}
-        assert not cues["hip_knee"]["used"] and cues["hip_knee"]["rejected"].startswith("refused: seated")
+        assert not cues["hip_knee"]["used"] and cues["hip_knee"]["rejected"].startswith(f"refused: {out.posture}")
         assert "ear_ankle" not in cues or not cues["ear_ankle"]["used"]
-        assert "thigh nearer or farther" in cues["knee_ankle"]["note"]
         truth = torso_depth(pts)
+        if out.posture == "seated":
+            assert ("farther than the hips" if away else "nearer than the hips") in cues["knee_ankle"]["note"]
+            # The shank's depth, moved to the hips', is the torso's (ANSUR II's shank is ~4% shorter than the prior).
+            assert cues["knee_ankle"]["depth_m"] == pytest.approx(truth, rel=0.08)
         assert out.interval95_m[0] <= truth <= out.interval95_m[1]
         assert abs(out.depth_m - truth) / truth < 0.08  # the torso's known prior bias (test_fusion)
 

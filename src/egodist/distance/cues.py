@@ -40,6 +40,7 @@ class Cue:
     note: str = ""
     refused: str = ""  # why the posture rules this cue out (it is reported, not combined)
     depth_offset_m: float = 0.0  # how far in depth the segment may lie from the torso point (a seated person's legs)
+    depth_shift_m: float = 0.0  # how much deeper the torso point is than the segment (a seated person's shank)
 
 
 def focal_lengths(camera: CameraModel) -> tuple[float, float]:
@@ -172,6 +173,15 @@ def apply_posture(cues: list[Cue], posture: PostureResult) -> list[Cue]:
     by_name = {c.name: c for c in cues}
     ref = next((by_name[n] for n in ("shoulder_hip", "ear_hip", "ear_torso") if n in by_name), None)
     scale = None if ref is None else ref.length_px / ref.length_m
+    # A seated person's thigh lies level: the part of it not seen across the image runs in depth, so
+    # the knees (and shanks) are that much nearer than the hips when the person faces the camera,
+    # farther when not. Its length in the image at the torso's scale gives that part.
+    thigh = by_name.get("hip_knee")
+    thigh_m = P.PRIORS["hip_knee"].length_m
+    reach = None
+    if posture.posture == "seated" and thigh is not None and scale is not None:
+        r = min(thigh.length_px / thigh.length_m / scale, 1.0)
+        reach = thigh_m * math.sqrt(1.0 - r * r)
     out = []
     for c in cues:
         if c.name == "ear_ankle":  # a body folded or bent is not its standing height
@@ -181,8 +191,15 @@ def apply_posture(cues: list[Cue], posture: PostureResult) -> list[Cue]:
                 c.refused = f"refused: {posture.posture}, leg direction unknown (no torso to compare)"
             elif (r := c.length_px / c.length_m / scale) < LEG_RATIO_MIN:
                 c.refused = f"refused: {posture.posture}, {r:.2f} of its length at the torso's scale (foreshortened)"
+            elif reach is not None:
+                # The shank hangs from the knee (all of the reach); the thigh's middle is half-way.
+                part = reach if c.name == "knee_ankle" else 0.5 * reach
+                c.depth_shift_m = part if posture.facing_camera else -part
+                c.depth_offset_m = 0.5 * part + 0.05  # the reach's own uncertainty, and the hips' depth
+                c.note = (c.note + "; " if c.note else "") + (
+                    f"seated: {part:.2f} m {'nearer' if posture.facing_camera else 'farther'} than the hips")
             else:
-                c.depth_offset_m = P.PRIORS["hip_knee"].length_m
+                c.depth_offset_m = thigh_m
                 c.note = (c.note + "; " if c.note else "") + f"{posture.posture}: may lie a thigh nearer or farther"
         if c.name in TORSO_CUES and posture.bend_log_sd > 0:
             c.extra_log_sd = math.hypot(c.extra_log_sd, posture.bend_log_sd)

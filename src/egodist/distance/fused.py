@@ -118,7 +118,9 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE) 
         return None, cues
     f = math.sqrt(fx * fy)
     to_torso = 0.0 if level is None else math.log(level.depth_factor)  # level distance -> torso point's depth
-    y = np.array([math.log(c.length_m * focal_along(c.direction, fx, fy) / c.length_px) for c in cues]) + to_torso
+    # Each cue's depth, moved to the torso's (a seated person's shank is nearer), then to the torso point's.
+    y = np.array([math.log(max(c.length_m * focal_along(c.direction, fx, fy) / c.length_px + c.depth_shift_m, 1e-3))
+                  for c in cues]) + to_torso
     own = np.array([math.hypot(c.prior.own_log_sd, c.extra_log_sd) for c in cues])
     keep = [i for i, c in enumerate(cues) if not c.refused]
     if not keep or not np.isfinite(y).all():

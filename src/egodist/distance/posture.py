@@ -19,6 +19,8 @@ of the segment to shoulder-hip):
 * ``torso_leg_ratio``: the torso's scale against straight legs' (1 when upright; a torso bent
   toward the camera keeps its direction but loses length).
 * ``knee_angle_deg``, ``hip_angle_deg``: the straighter side's angles in the image (evidence only).
+* ``face_seen``: 1 when the nose and an eye are seen (the person faces the camera, so a seated
+  person's knees are nearer than the hips), else 0.
 
 Decision (first that holds): no shoulder or no hip: unknown; legs seen and not upright (thigh_drop <
 0.6): crouching when the legs fold too (a knee angle < 60 degrees with its thigh seen at >= 0.6 of
@@ -64,6 +66,11 @@ class PostureResult:
     posture: Posture
     evidence: dict[str, float | None] = field(default_factory=dict)
     bend_log_sd: float = 0.0  # extra log-SD for the torso cues (a bent torso's unknown foreshortening)
+
+    @property
+    def facing_camera(self) -> bool:
+        """The face is seen (nose and an eye): the person's front half faces the camera."""
+        return bool(self.evidence.get("face_seen"))
 
     @property
     def upright_legs(self) -> bool:
@@ -132,7 +139,8 @@ def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> PostureResult:
     ratio = None if leg_scale is None else (torso_px / torso_m) / leg_scale
     evidence: dict[str, float | None] = {
         "torso_tilt_deg": tilt, "thigh_drop": thigh_drop, "shank_drop": shank_drop, "leg_drop": leg_drop,
-        "torso_leg_ratio": ratio, "knee_angle_deg": knee_angle, "hip_angle_deg": hip_angle}
+        "torso_leg_ratio": ratio, "knee_angle_deg": knee_angle, "hip_angle_deg": hip_angle,
+        "face_seen": float(bool(ok[KP["nose"]] and (ok[KP["left_eye"]] or ok[KP["right_eye"]])))}
     # A torso leaning across the image may lean as far toward the camera; one shortened against
     # straight legs has lost that much length.
     bend = 0.0
