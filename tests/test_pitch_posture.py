@@ -221,6 +221,23 @@ def test_bending_widens_the_interval():
         assert out.interval95_m[0] <= torso_depth(pts) <= out.interval95_m[1]
 
 
+@pytest.mark.parametrize("deg", [45.0, 60.0])
+def test_bending_toward_the_camera(deg):
+    """Bent toward the camera the torso keeps its direction but loses length against the legs: read
+    as bending, the standing height refused, the legs moved to the torso point's depth (it leans
+    nearer), and the 68% interval still holds the truth."""
+    for z in (4.0, 8.0):
+        pts = place(bent(deg=deg), 0.0, z)
+        out = fused_distance(pose_of(pts), CAM)
+        assert out.posture == "bending", out.posture_evidence
+        cues = {c["cue"]: c for c in out.cues}
+        assert "ear_ankle" not in cues or cues["ear_ankle"]["rejected"].startswith("refused: bending")
+        assert "nearer than the legs" in cues["knee_ankle"]["note"]
+        truth = torso_depth(pts)
+        assert cues["knee_ankle"]["depth_m"] == pytest.approx(truth, rel=0.06)
+        assert out.interval68_m[0] <= truth <= out.interval68_m[1]
+
+
 def test_posture_unknown_without_torso_and_classify_is_pure():
     pose = pose_of(place(standing(), 0.0, 5.0), missing=("left_hip", "right_hip"))
     assert classify(pose).posture == "unknown"

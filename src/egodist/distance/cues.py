@@ -160,13 +160,16 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: Post
 
 
 def apply_posture(cues: list[Cue], posture: PostureResult) -> list[Cue]:
-    """The cues with the posture's verdicts: for a seated, crouching or bending person the standing
-    height is refused; for a seated or crouching one also a thigh or shank shorter than LEG_RATIO_MIN
-    of its length at the torso's scale
-    (turned toward the camera or folded). A leg seen at full length (a person sitting on the floor
-    with the legs out) still measures its length, but not at the torso's depth: it may lie a thigh
-    length nearer or farther (``depth_offset_m``, a log-SD of offset / depth in the fusion). A bent
-    torso's cues get the posture's extra log-SD."""
+    """The cues with the posture's verdicts (docs/accuracy.md#posture).
+
+    Seated, crouching or bending: the standing height is refused. Seated or crouching: so is a thigh
+    or shank shorter than LEG_RATIO_MIN of its length at the torso's scale (turned toward the camera,
+    or folded); a leg seen at full length still measures its length, but not at the torso point's
+    depth. A seated person's level thigh runs in depth by what its image length does not show, so
+    the shank is moved back to the hips' depth (``depth_shift_m``) with half of that as its SD
+    (``depth_offset_m``); a crouching person's legs may lie a thigh length either way. Bending: the
+    torso cues get the posture's extra log-SD, and a torso bent toward (face seen) or away from the
+    camera puts the torso point that much nearer or farther than the legs."""
     if posture.posture not in ("seated", "crouching", "bending"):
         return cues
     # The torso's scale (pixels per metre): shoulder-hip, the longest and surest torso segment, else the others.
@@ -182,6 +185,12 @@ def apply_posture(cues: list[Cue], posture: PostureResult) -> list[Cue]:
     if posture.posture == "seated" and thigh is not None and scale is not None:
         r = min(thigh.length_px / thigh.length_m / scale, 1.0)
         reach = thigh_m * math.sqrt(1.0 - r * r)
+    # A torso bent out of the image plane (shortened against straight legs, by ratio = cos of the
+    # bend) moves the torso point off the legs in depth by the torso's length times its sine.
+    lean = None
+    ratio = posture.evidence.get("torso_leg_ratio")
+    if posture.posture == "bending" and ratio is not None:
+        lean = P.PRIORS["shoulder_hip"].length_m * math.sqrt(1.0 - min(float(ratio), 1.0) ** 2)
     out = []
     for c in cues:
         if c.name == "ear_ankle":  # a body folded or bent is not its standing height
@@ -201,6 +210,11 @@ def apply_posture(cues: list[Cue], posture: PostureResult) -> list[Cue]:
             else:
                 c.depth_offset_m = thigh_m
                 c.note = (c.note + "; " if c.note else "") + f"{posture.posture}: may lie a thigh nearer or farther"
+        elif c.name in ("hip_knee", "knee_ankle") and lean:
+            c.depth_shift_m = -lean if posture.facing_camera else lean
+            c.depth_offset_m = 0.5 * lean + 0.05
+            c.note = (c.note + "; " if c.note else "") + (
+                f"bent torso: {lean:.2f} m {'nearer' if posture.facing_camera else 'farther'} than the legs")
         if c.name in TORSO_CUES and posture.bend_log_sd > 0:
             c.extra_log_sd = math.hypot(c.extra_log_sd, posture.bend_log_sd)
             c.note = (c.note + "; " if c.note else "") + f"bent torso: +{posture.bend_log_sd:.2f} log-SD"
