@@ -18,17 +18,18 @@ of the segment to shoulder-hip):
   and then every torso segment is shortened by an unknown amount.
 * ``torso_leg_ratio``: the torso's scale against straight legs' (1 when upright; a torso bent
   toward the camera keeps its direction but loses length).
-* ``knee_angle_deg``, ``hip_angle_deg``: the straighter side's angles in the image (evidence only).
+* ``knee_angle_deg``, ``hip_angle_deg``: the angles in the image, of the side with the more upright
+  shank and thigh (a knee folded hard with its thigh seen at length is a squat; on a chair ~90).
 * ``face_seen``: 1 when the nose and an eye are seen (the person faces the camera, so a seated
   person's knees are nearer than the hips), else 0.
 
-Decision (first that holds): no shoulder or no hip: unknown; legs seen and not upright (thigh_drop <
-0.6): crouching when the legs fold too (a knee angle < 60 degrees with its thigh seen at >= 0.6 of
-its length, or 0 <= leg_drop < 0.55), else seated; a
-vertical thigh over a folded shank (kneeling): crouching; torso tilted >= 30 degrees, or shortened
-against straight legs (ratio < 0.75): bending; legs upright: standing; no legs seen: unknown (or
-bending, by the torso alone). Thresholds are geometric (a segment 53 degrees off the vertical has a
-drop of 0.6), not fitted to the benchmark.
+Decision (first that holds): no shoulder or no hip: unknown; legs seen and the thigh not upright
+(thigh_drop < 0.6): crouching when the legs fold too (a knee angle < 60 degrees with its thigh seen
+at >= 0.6 of its length, on either side, or 0 <= leg_drop < 0.55), else seated; a vertical thigh
+over a level shank (kneeling): crouching; torso tilted >= 30 degrees, or shortened against straight
+legs (ratio < 0.85): bending; legs upright: standing; no legs seen: unknown (or bending, by the
+torso alone). Thresholds are geometric (a segment 53 degrees off the vertical has a drop of 0.6; a
+ratio of 0.85 is a torso bent 32 degrees out of the image), not fitted to the benchmark.
 """
 
 from __future__ import annotations
@@ -76,7 +77,6 @@ class PostureResult:
     def upright_legs(self) -> bool:
         """False where the leg and height cues must not be used."""
         return self.posture not in ("seated", "crouching")
-
 
     def to_dict(self) -> dict[str, object]:
         return {"posture": self.posture, **{k: (None if v is None else round(v, 3)) for k, v in self.evidence.items()}}
