@@ -99,6 +99,59 @@ def estimates(pose, cam):
     return out
 
 
+# Keypoint-noise scales the leave-one-dataset-out choice picks from (egodist.distance.fused.NOISE_SCALE).
+NOISE_SCALES = (0.75, 1.0, 1.25, 1.5, 2.0)
+
+
+def scaled_fusions(pose, cam):
+    """The fused estimate of one pose at each candidate keypoint-noise scale (depth, 68%, 95%)."""
+    from egodist.distance.fused import fuse
+    from egodist.distance.undistort import undistort_pose
+
+    out = {}
+    for scale in NOISE_SCALES:
+        f, _ = fuse(undistort_pose(pose, cam), cam, noise_scale=scale)
+        out[str(scale)] = None if f is None else {"depth_m": f.depth_m, "i68": f.interval68, "i95": f.interval95}
+    return out
+
+
+def _coverage(people):
+    n = len(people)
+    return (sum(a for a, _ in people) / n, sum(b for _, b in people) / n) if n else (float("nan"), float("nan"))
+
+
+def lodo_table(rows_by_config):
+    """Leave one dataset out: the noise scale chosen on the other sets (68% and 95% coverage nearest
+    nominal), and the held-out set's coverage with it, beside the default scale's."""
+    lines = ["| config | held-out set | n | scale chosen on the others | coverage68 | coverage95 | "
+             "coverage68 at 1.0 | coverage95 at 1.0 |", "|" + "---|" * 8]
+    for label, rows in rows_by_config.items():
+        people = {}
+        for r in rows:
+            for scale, e in (r.get("fused_by_scale") or {}).items():
+                if e is not None:
+                    g = r["gt_depth_m"]
+                    people.setdefault(scale, []).append((r["dataset"], e["i68"][0] <= g <= e["i68"][1],
+                                                         e["i95"][0] <= g <= e["i95"][1]))
+        sets = sorted({d for v in people.values() for d, *_ in v})
+        for held in [*sets, "(all)"]:
+            def loss(scale, held=held, people=people):
+                c68, c95 = _coverage([(a, b) for d, a, b in people[scale] if d != held])
+                return abs(c68 - 0.683) + abs(c95 - 0.95) + 1e-3 * abs(float(scale) - 1.0)
+
+            def test(sc, held=held, people=people):
+                return [(a, b) for d, a, b in people[sc] if held == "(all)" or d == held]
+
+            if not any(d != held for d, *_ in people.get("1.0", [])):
+                continue
+            best = min(people, key=loss)
+            c68, c95 = _coverage(test(best))
+            d68, d95 = _coverage(test("1.0"))
+            pct = [fmt(100 * v, pct=True) for v in (c68, c95, d68, d95)]
+            lines.append(f"| {label} | {held} | {len(test(best))} | {best} | " + " | ".join(pct) + " |")
+    return "\n".join(lines)
+
+
 def write_camera_file(frame, folder: Path) -> Path:
     """The frame's calibration as an OpenCV calibration file (cv2.FileStorage YAML, as OpenCV's
     calibration sample writes it): what a user hands to ``--intrinsics``."""
@@ -154,6 +207,7 @@ def run_config(frames, backend, label, undistort=True, camera_mode="truth", came
                    "undistorted": bool(undistort and frame.distortion is not None)}
             if pose is not None:
                 row.update(estimates(pose, cam))
+                row["fused_by_scale"] = scaled_fusions(pose, cam)
                 if frame.distortion is not None:
                     row["other"] = {"undistorted": not row["undistorted"], **estimates(pose, other)}
             rows.append(row)
@@ -445,7 +499,12 @@ def main(argv=None) -> int:
               "uniform on [0, 1] when calibrated, mean 0.5; below 0.5 the estimates read far). "
               f"calibration.png: observed coverage of the central {LEVELS[0]:.0%}..{LEVELS[-1]:.0%} "
               "intervals (from the PITs), pooled over sets, and the PIT histogram.", "",
-              calibration_table(rows_by_config)]
+              calibration_table(rows_by_config),
+              "", "### Noise scale by leave-one-dataset-out", "",
+              "The fused method's one tunable, a factor on the keypoint-noise SD, chosen on the other sets "
+              "(coverage of both intervals nearest nominal) and reported on the held-out one; (all): the "
+              "choice on every set, what egodist.distance.fused.NOISE_SCALE would be set to.", "",
+              lodo_table(rows_by_config)]
     text = "\n".join(lines) + "\n"
     atomic_write_text(args.out / "accuracy.md", text)
     atomic_write_text(args.out / "people.jsonl", "".join(json.dumps(r, default=float) + "\n"

@@ -149,3 +149,52 @@ def pose_of(points3d: np.ndarray, *, noise_px: float = 0.0, rng: np.random.Gener
 def torso_depth(points3d: np.ndarray) -> float:
     """Depth (z) of the shoulder midpoint: what the estimators report."""
     return float((points3d[KP["left_shoulder"], 2] + points3d[KP["right_shoulder"], 2]) / 2)
+
+
+# --- Real ANSUR II people (the public data in ../shared/data/anthropometry) ---------------------
+
+def ansur_people(rng: np.random.Generator, n: int, keypoint_convention: bool = True) -> list[Body]:
+    """``n`` real ANSUR II people, men and women in equal parts (drawn with replacement from the data).
+
+    Each Body is the person's own landmark heights (tragion, acromion, trochanterion, lateral
+    femoral epicondyle, lateral malleolus). With ``keypoint_convention`` each landmark is moved to
+    where a pose model marks it, by egodist.distance.population's documented mean offset plus a draw
+    of its SD for this person (how a model places a keypoint is uncertain by that much). Skips the
+    calling test when the data are absent."""
+    import pytest
+
+    from egodist.distance.population import LANDMARK_OFFSET_M, LANDMARK_SD_M
+    from egodist.eval import data_root
+
+    folder = data_root() / "anthropometry"
+    if not (folder / "ANSUR_II_MALE_Public.csv").exists():
+        pytest.skip(f"{folder}: ANSUR II data absent")
+    heights = {sex: _ansur_heights(folder, sex) for sex in ("men", "women")}
+    out = []
+    for _ in range(n):
+        sex = "men" if rng.random() < 0.5 else "women"
+        h = heights[sex]
+        i = int(rng.integers(len(h["ear"])))
+        mark = {k: float(v[i]) for k, v in h.items()}
+        if keypoint_convention:
+            mark = {k: v + LANDMARK_OFFSET_M[k] + rng.normal(0, LANDMARK_SD_M[k]) for k, v in mark.items()}
+        out.append(Body(mark["ankle"], mark["knee"] - mark["ankle"], mark["hip"] - mark["knee"],
+                        mark["shoulder"] - mark["hip"], mark["ear"] - mark["shoulder"], sex))
+    return out
+
+
+_HEIGHTS_CACHE: dict[str, dict[str, np.ndarray]] = {}
+
+
+def _ansur_heights(folder, sex: str) -> dict[str, np.ndarray]:
+    if sex not in _HEIGHTS_CACHE:
+        import csv
+
+        name = {"men": "ANSUR_II_MALE_Public.csv", "women": "ANSUR_II_FEMALE_Public.csv"}[sex]
+        with (folder / name).open(encoding="latin-1", newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        col = lambda k: np.array([float(r[k]) for r in rows]) / 1000.0  # noqa: E731
+        _HEIGHTS_CACHE[sex] = {"ear": col("stature") - col("tragiontopofhead"), "shoulder": col("acromialheight"),
+                               "hip": col("trochanterionheight"), "knee": col("lateralfemoralepicondyleheight"),
+                               "ankle": col("lateralmalleolusheight")}
+    return _HEIGHTS_CACHE[sex]

@@ -10,7 +10,7 @@ from functools import partial
 import numpy as np
 import pytest
 
-from egodist.camera import EAR_TORSO_LENGTH_M, EAR_TORSO_LENGTH_SD_M, CameraModel
+from egodist.camera import EAR_TORSO_LENGTH_M, CameraModel
 from egodist.estimator import people_from_poses as _people_from_poses
 from egodist.pose.base import KP, Pose
 
@@ -87,13 +87,16 @@ def test_more_confident_ear_is_used():
 
 
 def test_intervals_cover_body_size_variation():
-    # People of ANSUR II's spread of ear-torso lengths at random depths, orientations and bearings:
-    # the reported 68% / 95% intervals should contain the truth about that often.
+    # Real ANSUR II people's ear-torso lengths (with where a model marks ear and shoulder) at random
+    # depths, orientations and bearings: the paper method's 68% / 95% intervals should contain the
+    # truth about that often.
+    from skeletons import ansur_people
+
     rng = np.random.default_rng(7)
     inside68 = inside95 = 0
     n = 400
-    for _ in range(n):
-        L = rng.normal(EAR_TORSO_LENGTH_M, EAR_TORSO_LENGTH_SD_M)
+    for body in ansur_people(rng, n):
+        L = body.ear_torso
         d = rng.uniform(0.8, 7.0)
         pose = project(head_and_shoulders(L, 0.0, rng.uniform(0, 2 * math.pi)), d, rng.uniform(-25, 25),
                        noise_px=3.0, rng=rng)  # the keypoint noise the error bar assumes

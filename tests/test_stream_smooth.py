@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from egodist.distance.paper import PAPER_RELATIVE_SD
-from egodist.stream.smooth import DepthSmoother, kf_init, kf_predict, kf_update
+from egodist.stream.smooth import DepthSmoother, Observation, kf_init, kf_predict, kf_update
+
+SYS = 0.10  # the detections' systematic log-SD in these tests
 
 
 def test_predict_grows_and_update_shrinks_variance():
@@ -29,20 +30,21 @@ def test_constant_velocity_is_followed_without_lag():
 
 def test_noisy_constant_depth_narrows_to_the_systematic_floor_and_reduces_jitter():
     rng = np.random.default_rng(1)
-    sm = DepthSmoother()
+    sm = DepthSmoother(correlated_noise=0.0)
     rel_noise = 0.06  # keypoint noise, on top of the body-size sd
-    total_sd = math.hypot(PAPER_RELATIVE_SD, rel_noise)
+    total_sd = math.hypot(SYS, rel_noise)
     raw, out = [], []
     for i in range(90):
         d = 3.0 * math.exp(rng.normal(0, rel_noise))
         raw.append(d)
-        out.append(sm.step(i / 30, {7: (d, d * total_sd)})[7])
+        out.append(sm.step(i / 30, {7: Observation(d, total_sd, SYS)})[7])
     raw, est = np.array(raw), np.array([o.depth_m for o in out])
     assert np.std(np.log(est[30:])) < 0.4 * np.std(np.log(raw[30:]))
     assert abs(np.log(est[-1] / 3.0)) < 0.04
-    rel_sd = [o.depth_sd_m / o.depth_m for o in out]
-    assert rel_sd[0] > rel_sd[10] > rel_sd[-1]  # narrows with evidence...
-    assert rel_sd[-1] >= PAPER_RELATIVE_SD * 0.99  # ...but never below what frames cannot average out
+    log_sd = [0.5 * math.log(o.interval68_m[1] / o.interval68_m[0]) for o in out]
+    assert log_sd[0] > log_sd[10] > log_sd[-1]  # narrows with evidence...
+    assert log_sd[-1] >= SYS  # ...but never below what frames cannot average out
+    assert log_sd[-1] < SYS * 1.05
     lo, hi = out[-1].interval95_m
     assert lo < est[-1] < hi
 
@@ -77,9 +79,22 @@ def test_a_jump_far_outside_the_interval_restarts_the_filter():
 
 
 def test_measurement_noise_is_the_part_above_the_floor():
-    sm = DepthSmoother()
-    z, r = sm.measurement(2.0, 2.0 * math.hypot(PAPER_RELATIVE_SD, 0.05))
+    sm = DepthSmoother(correlated_noise=0.0)
+    z, r, floor = sm.split(Observation(2.0, math.hypot(SYS, 0.05), SYS))
     assert z == pytest.approx(math.log(2.0))
-    assert math.sqrt(r) == pytest.approx(math.log1p(0.05), rel=1e-6)
-    plain = DepthSmoother(systematic_log_sd=0.0)
+    assert math.sqrt(r) == pytest.approx(0.05, rel=1e-6) and floor == pytest.approx(SYS ** 2)
+    plain = DepthSmoother(systematic_log_sd=0.0, correlated_noise=0.0)
     assert plain.measurement(2.0, 0.2)[1] == pytest.approx(math.log1p(0.1) ** 2)
+    # A share of the rest repeats from frame to frame: it moves from the noise into the floor.
+    _, r2, floor2 = DepthSmoother(correlated_noise=0.25).split(Observation(2.0, math.hypot(SYS, 0.05), SYS))
+    assert r2 == pytest.approx(0.75 * 0.05 ** 2) and floor2 == pytest.approx(SYS ** 2 + 0.25 * 0.05 ** 2)
+
+
+def test_a_track_floor_follows_its_own_detections_systematic_part():
+    sm = DepthSmoother(correlated_noise=0.0)
+    for i in range(60):
+        out = sm.step(i / 30, {1: Observation(3.0, math.hypot(0.05, 0.08), 0.05),
+                               2: Observation(3.0, math.hypot(0.12, 0.08), 0.12)})
+    half = {t: 0.5 * math.log(s.interval68_m[1] / s.interval68_m[0]) for t, s in out.items()}
+    # Each narrows to its own floor (plus what the motion model keeps), not to a common one.
+    assert 0.05 <= half[1] < 0.07 and 0.12 <= half[2] < 0.13

@@ -71,7 +71,7 @@ def people_from_poses(
                 ear_side=est.ear_side, ear_xy=est.ear_xy, torso_xy=est.torso_xy, torso_source=est.torso_source,
                 d_et_px=est.d_et_px, depth_m=est.depth_m, depth_sd_m=est.depth_sd_m,
                 interval68_m=est.interval68_m, interval95_m=est.interval95_m, reason=est.reason,
-                cues=list(est.cues),
+                cues=list(est.cues), systematic_log_sd=est.systematic_log_sd,
             )
             _check_numbers(p)
             if p.depth_m is not None and p.torso_xy is not None:

@@ -56,6 +56,9 @@ class PersonDistance:
     method: Method = DEFAULT_METHOD
     reason: str | None = None
     cues: list[dict[str, Any]] = field(default_factory=list)
+    # Log-SD of the part of the interval that is this person's own (size, proportions): the same in
+    # every frame, so a track's interval never narrows below it (egodist.stream.smooth).
+    systematic_log_sd: float | None = None
 
     @property
     def torso_column(self) -> int | None:
@@ -77,6 +80,7 @@ class PersonDistance:
             "depth_sd_m": _r(self.depth_sd_m, 3),
             "interval68_m": _r(self.interval68_m, 3),
             "interval95_m": _r(self.interval95_m, 3),
+            "systematic_log_sd": _r(self.systematic_log_sd, 4),
             "range_m": _r(self.range_m, 3),
             "bearing_deg": _r(self.bearing_deg, 2),
             "method": self.method,

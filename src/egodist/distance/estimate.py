@@ -28,6 +28,9 @@ class DistanceEstimate:
     torso_source: str | None = None
     d_et_px: float | None = None
     cues: tuple[dict[str, Any], ...] = ()
+    # The part of the spread (log-SD) that is the same in every frame of this person (body size and
+    # proportions, the keypoint convention): what a track's smoother must not average away.
+    systematic_log_sd: float | None = None
 
     @classmethod
     def measured(cls, ear_torso: EarTorso | None = None, torso: TorsoPoint | None = None) -> DistanceEstimate:
@@ -41,9 +44,11 @@ class DistanceEstimate:
         return cls()
 
     def with_depth(self, depth_m: float, depth_sd_m: float, interval68_m: Interval, interval95_m: Interval,
-                   cues: tuple[dict[str, Any], ...] | None = None) -> DistanceEstimate:
+                   cues: tuple[dict[str, Any], ...] | None = None, *,
+                   systematic_log_sd: float | None = None) -> DistanceEstimate:
         return replace(self, depth_m=depth_m, depth_sd_m=depth_sd_m, interval68_m=interval68_m,
-                       interval95_m=interval95_m, cues=self.cues if cues is None else cues)
+                       interval95_m=interval95_m, cues=self.cues if cues is None else cues,
+                       systematic_log_sd=systematic_log_sd)
 
     def refused(self, reason: str) -> DistanceEstimate:
         return replace(self, reason=reason)

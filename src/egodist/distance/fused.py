@@ -1,14 +1,21 @@
-"""The fused estimator: every body segment gives a depth, combined robustly with an honest interval.
+"""The fused estimator: every body segment gives a depth, combined with an honest interval.
 
-Each cue's log-depth y_i = log z + s + e_i + n_i (egodist.distance.cues): s is the person's overall
-size (shared by all cues, so it never averages out), e_i the segment's own proportion, n_i keypoint
-noise (propagated from per-keypoint noise through the segment's geometry; cues that share keypoints
-are correlated, so ear-hip, which repeats ear-torso + shoulder-hip, is used only when one of them is
-missing, and each cue enters with its own variance). The cues are combined by a posterior over
-log-depth in which each cue is clean, foreshortened or wrong: foreshortening only ever shortens a
-segment (a seated person's thighs, a bent knee, a leaning torso), which makes its depth too LARGE,
-so the prior has a tail on the far side only; a wrong keypoint can go either way. The 68% / 95%
-intervals are quantiles of that posterior with the shared body-size spread convolved in.
+Each cue measures a segment's image length; with the person's real segment lengths drawn from the
+ANSUR II population (egodist.distance.population: men and women, the segments' correlations),
+the posterior over log-depth is exact for the population (egodist.distance.posterior). Two steps:
+
+1. Which cues to trust. Foreshortening only ever shortens a segment (a seated person's thighs, a
+   bent knee, a leaning torso), which makes its depth too LARGE, and a keypoint on something else
+   can go either way. A robust mixture over log-depth, in which each cue is clean, foreshortened
+   (a tail on the far side only) or wrong, gives each cue's probability of being clean; cues below
+   0.5 are set aside with the reason.
+2. The posterior from the clean cues and the population: its median is the depth, its 16/84% and
+   2.5/97.5% quantiles the intervals, and the part of its variance that is the person's own size
+   and proportions (the same in every frame: ``systematic_log_sd``) is reported apart from the
+   keypoint noise, so that a track's smoother never averages it away.
+
+Cues that share keypoints are correlated through the noise covariance, so ear-hip, which repeats
+ear-torso + shoulder-hip, is used only when one of them is missing.
 """
 
 from __future__ import annotations
@@ -24,10 +31,13 @@ from egodist.distance.cues import Cue, cue_covariance, focal_along, focal_length
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.intervals import Interval, linear_sd_m
 from egodist.distance.measure import DEFAULT_MIN_SCORE, measure_ear_torso, torso_point
+from egodist.distance.population import ADULTS, Population
+from egodist.distance.posterior import LogDepthPosterior, population_posterior
 from egodist.pose.base import Pose
 
-# One global factor on every cue's SD for model error the terms leave out (docs/accuracy.md).
-INTERVAL_SCALE = 1.0
+# One global factor on the keypoint-noise SD, for model error the terms leave out. Chosen by
+# leave-one-dataset-out in benchmarks/accuracy.py (docs/accuracy.md); 1.0 = the priors as they are.
+NOISE_SCALE = 1.0
 
 
 @dataclass(frozen=True)
@@ -43,29 +53,34 @@ class Fusion:
     y: np.ndarray
     sd: np.ndarray
     weights: np.ndarray  # posterior probability that each cue is "clean" (neither shortened nor wrong)
+    systematic_log_sd: float = 0.0  # the person-constant part of the spread (size, proportions)
+    posterior: LogDepthPosterior | None = None
 
 
 def _emg_pdf(r: np.ndarray, sd: np.ndarray, scale: float) -> np.ndarray:
-    """Density of r = f + e, f ~ Exponential(scale) >= 0 (foreshortening), e ~ N(0, sd^2)."""
+    """Density of r = f + e, f ~ Exponential(scale) >= 0 (foreshortening), e ~ N(0, sd^2).
+
+    0.5 lam exp(lam^2 sd^2 / 2 - lam r) erfc(a), a = (lam sd^2 - r) / (sd sqrt 2); for a >= 0 the same
+    as 0.5 lam exp(-r^2 / 2 sd^2) erfcx(a), which does not overflow when r is far on the near side."""
+    from scipy.special import erfc, erfcx
+
     lam = 1.0 / scale
     arg = (lam * sd * sd - r) / (sd * math.sqrt(2.0))
-    return 0.5 * lam * np.exp(0.5 * lam * lam * sd * sd - lam * r) * special_erfc(arg)
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        near = 0.5 * lam * np.exp(-0.5 * (r / sd) ** 2) * erfcx(np.maximum(arg, 0.0))
+        far = 0.5 * lam * np.exp(0.5 * lam * lam * sd * sd - lam * r) * erfc(np.minimum(arg, 0.0))
+    return np.where(arg >= 0, near, far)
 
 
-def special_erfc(x: np.ndarray) -> np.ndarray:
-    from scipy.special import erfc
-
-    return erfc(x)
-
-
-def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004) -> tuple[float, Interval, Interval, np.ndarray]:
+def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004,
+            size_log_sd: float = P.SIZE_SD) -> tuple[float, Interval, Interval, np.ndarray]:
     """Posterior over log-depth x from cues y_i = x + e_i (+ f_i >= 0 when foreshortened).
 
     Each cue is clean with probability 1 - P_SHORT - P_WRONG (Gaussian, SD ``sd``), shortened
     by foreshortening with probability P_SHORT (so it reads too FAR: an exponential tail of
     scale SHORT_SCALE on the far side only), or wrong (a keypoint on something else) with
     probability P_WRONG (flat over +-WRONG_HALF_WIDTH). Flat prior on x. The overall body-size
-    term, shared by all cues, is convolved in afterwards. Returns (median, 68% interval, 95%
+    term (``size_log_sd``), shared by all cues, is convolved in afterwards (0: not). Returns (median, 68% interval, 95%
     interval, clean probabilities at the median), all in log-depth. A 0.004 grid is within 1e-4 of a
     0.0005 grid in log-depth (quantiles are read at the bins' right edges), at a quarter of the cost."""
     y = np.asarray(y, float)
@@ -80,8 +95,9 @@ def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004) -> tuple[fl
     logpost = np.log(like).sum(axis=1)
     post = np.exp(logpost - logpost.max())
     # Shared body size: every cue scales together, so it widens the posterior without moving it.
-    k = np.arange(-4 * P.SIZE_SD, 4 * P.SIZE_SD + grid_step / 2, grid_step)
-    post = np.convolve(post, np.exp(-0.5 * (k / P.SIZE_SD) ** 2), mode="same")
+    if size_log_sd > 0:
+        k = np.arange(-4 * size_log_sd, 4 * size_log_sd + grid_step / 2, grid_step)
+        post = np.convolve(post, np.exp(-0.5 * (k / size_log_sd) ** 2), mode="same")
     cdf = np.cumsum(post)
     cdf /= cdf[-1]
     edges = x + grid_step / 2  # cdf[i] is the mass of the bins up to x[i], i.e. to its right edge
@@ -100,27 +116,50 @@ P_WRONG = 0.05
 WRONG_HALF_WIDTH = 2.0
 
 
-def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE) -> tuple[Fusion | None, list[Cue]]:
+def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, *,
+         noise_scale: float = NOISE_SCALE, population: Population = ADULTS) -> tuple[Fusion | None, list[Cue]]:
     """(Fusion, cues) for one pose, or (None, cues) when no cue can be measured."""
     cues = measure_cues(pose, min_score)
     if not cues:
         return None, cues
     fx, fy = focal_lengths(camera)
     f = math.sqrt(fx * fy)
-    y = np.array([math.log(c.length_m * focal_along(c.direction, fx, fy) / c.length_px) for c in cues])
-    own = np.array([math.hypot(c.prior.own_log_sd, c.extra_log_sd) for c in cues])
+    # u: log normalised image length; y: the depth each cue gives with its segment's median length.
+    u = np.array([math.log(c.length_px / focal_along(c.direction, fx, fy)) for c in cues])
+    y = np.log([c.length_m for c in cues]) - u
+    view = np.log([c.length_m / P.PRIORS[c.name].length_m for c in cues])  # 2D ear-torso: lateral offset
+    extra = np.array([c.extra_log_sd for c in cues])
     z0 = math.exp(float(np.median(y)))
     sd_kp = keypoint_sd_px(z0, f, camera.image_size)
-    sd = np.sqrt(np.diag(cue_covariance(cues, sd_kp)) + own ** 2) * INTERVAL_SCALE
-    med, i68, i95, p_clean = combine(y, sd)
-    used = [i for i in range(len(cues)) if p_clean[i] >= 0.5]
+    noise = cue_covariance(cues, sd_kp) * noise_scale ** 2 + np.diag(extra ** 2)
+    # 1. The robust check: each cue against the others, with its own proportion's spread.
+    own = np.array([population.own_log_sd(c.name) for c in cues])
+    sd = np.sqrt(np.diag(noise) + own ** 2)
+    med0, _, _, p_clean = combine(y, sd, size_log_sd=0.0)
+    used = [i for i in range(len(cues)) if p_clean[i] >= 0.5] or [int(np.argmax(p_clean))]
+    # 2. The population posterior from the clean cues.
+    # A cue in doubt (P(clean) below 1) weighs less: its variance grows by 1 / P(clean).
+    doubt = np.diag((1.0 / np.maximum(p_clean[used], 0.05) - 1.0) * sd[used] ** 2)
+    post = population_posterior(u[used], [cues[i].name for i in used], noise[np.ix_(used, used)] + doubt,
+                                population, offsets=view[used])
+    # Foreshortening only makes cues read far: the robust posterior's lean towards near (its median
+    # against the clean cues' weighted mean, on the same independent approximation) moves the
+    # population posterior too. Without it the estimate keeps every shortened cue's far pull.
+    w = 1.0 / sd[used] ** 2
+    lean = med0 - float(w @ y[used]) / float(w.sum())
+    if lean < 0:
+        post = post.shifted(lean)
+    med = post.quantile(0.5)
+    i68 = (post.quantile(0.1587), post.quantile(0.8413))
+    i95 = (post.quantile(0.025), post.quantile(0.975))
     rejected: dict[int, str] = {}
     for i in range(len(cues)):
         if i not in used:
-            side = "too far (segment foreshortened?)" if y[i] > med else "too near (wrong keypoint?)"
-            rejected[i] = f"{side}: {(y[i] - med) / sd[i]:+.1f} sigma, P(clean) = {p_clean[i]:.2f}"
+            side = "too far (segment foreshortened?)" if y[i] > med0 else "too near (wrong keypoint?)"
+            rejected[i] = f"{side}: {(y[i] - med0) / sd[i]:+.1f} sigma, P(clean) = {p_clean[i]:.2f}"
     return Fusion(math.exp(med), 0.5 * (i68[1] - i68[0]), (math.exp(i68[0]), math.exp(i68[1])),
-                  (math.exp(i95[0]), math.exp(i95[1])), used, rejected, y, sd, p_clean), cues
+                  (math.exp(i95[0]), math.exp(i95[1])), used, rejected, y, sd, p_clean,
+                  math.sqrt(post.systematic_variance), post), cues
 
 
 def fused_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE) -> DistanceEstimate:
@@ -140,4 +179,4 @@ def fused_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
         **({"note": c.note} if c.note else {}),
     } for i, c in enumerate(cues))
     return est.with_depth(fusion.depth_m, linear_sd_m(fusion.depth_m, fusion.log_sd), fusion.interval68,
-                          fusion.interval95, details)
+                          fusion.interval95, details, systematic_log_sd=fusion.systematic_log_sd)

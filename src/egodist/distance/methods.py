@@ -10,7 +10,7 @@ from egodist.distance import priors
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.fused import fused_distance
 from egodist.distance.intervals import log_sd_of_cv
-from egodist.distance.paper import PAPER_LOG_SD, paper_distance
+from egodist.distance.paper import PAPER_SYSTEMATIC_LOG_SD, paper_distance
 from egodist.distance.torso import torso_distance
 from egodist.pose.base import Pose
 
@@ -22,11 +22,10 @@ METHOD_NAMES: tuple[Method, ...] = get_args(Method)
 DEFAULT_METHOD: Method = "fused"
 
 # The part of each method's spread that is the same in every frame of one person (body size and
-# proportions), as a log-SD: a stream's smoother must not average it away. Fused shares only
-# overall size across its cues; the single-segment methods carry their segment's whole
-# anthropometric spread (given as CVs in the priors, converted here).
+# proportions), as a log-SD: a stream's smoother must not average it away. Each estimate carries
+# its own (``systematic_log_sd``); these are the smoother's fall-backs for estimates without one.
 SYSTEMATIC_LOG_SD: dict[Method, float] = {
-    "paper": PAPER_LOG_SD,
+    "paper": PAPER_SYSTEMATIC_LOG_SD,
     "fused": priors.SIZE_SD,
     "torso": log_sd_of_cv(priors.PRIORS["shoulder_hip"].cv),
 }

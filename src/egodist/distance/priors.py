@@ -1,16 +1,14 @@
-"""Anthropometric priors for the body segments the fused estimator measures, and keypoint noise.
+"""Body-segment priors the cues use, and keypoint noise.
 
-Lengths are for an adult of unknown sex: an even mix of ANSUR II's men and women (Gordon et al.
-2014; men stature 1756 mm SD 68.6, women 1628 mm SD 64.2), not the army sample's 2:1 ratio:
-stature 1692 mm, SD 92 mm (CV 5.4%; 3.9% within one sex).
-Segment lengths along the body axis come from Winter's segment ratios of stature (Winter,
-*Biomechanics and Motor Control of Human Movement*, 4th ed. 2009, Fig. 4.1, after Drillis &
-Contini 1966): shoulder 0.818 H, greater trochanter / hip 0.530 H, knee 0.285 H, ankle 0.039 H.
-Ear-torso is ANSUR II's tragion height minus acromion height (camera.EAR_TORSO_LENGTH_M).
+Segment lengths come from the ANSUR II population (egodist.distance.population: men and women in
+equal parts, with the segments' real correlations); each ``SegmentPrior`` is a segment's median
+length and spread over that mixture, and ``SIZE_SD`` the spread of overall body size, which every
+cue shares, so no number of cues gets below it. The fused method's posterior uses the full
+population (egodist.distance.posterior); these per-segment numbers serve the robust cue check,
+the torso baseline's error bar and the documentation.
 
-The spread of a segment length splits into a part shared by every segment of a person (overall
-body size, ``SIZE_SD``: the stature CV) and a part of its own (proportions); only the latter
-averages out when cues are combined, so no number of cues gets below the stature CV.
+Body-point heights as ratios of stature (Winter, *Biomechanics and Motor Control of Human
+Movement*, 4th ed. 2009, Fig. 4.1): where a segment's ends sit on the body, for geometry only.
 
 Keypoint noise: COCO's per-keypoint sigmas (Ronchi & Perona 2017; cocoapi ``sigmas``), the RMS
 annotator error as a fraction of the person's scale s = sqrt(segmented area). A person of
@@ -21,15 +19,16 @@ On top, a floor in pixels (the model's input resolution) makes short segments in
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-STATURE_M = 1.692
-# Ear-torso (tragion - acromion height), ANSUR II men 184.3 mm (SD 17.2), women 166.9 (SD 15.5),
-# even mix. (camera.EAR_TORSO_LENGTH_M, the paper's k = fx L, keeps the sample-weighted 178.6 mm.)
-EAR_TORSO_M = 0.1756
-EAR_TORSO_SD_M = 0.0185
-SIZE_SD = 0.045  # log-SD of body size shared by all segments (within-sex stature CV 3.9% .. pooled 5.2%)
+from egodist.distance.population import ADULTS, SEGMENTS
+
+STATURE_M = 1.692  # ANSUR II men and women, even mix
+SIZE_SD = ADULTS.size_log_sd  # log-SD of body size shared by all segments (0.056 over both sexes)
+# Ear-torso (tragion - acromion height). (camera.EAR_TORSO_LENGTH_M, the paper's k = fx L, keeps the
+# sample-weighted 178.6 mm.)
+EAR_TORSO_M = ADULTS.mean_length_m("ear_torso")
+EAR_TORSO_SD_M = EAR_TORSO_M * ADULTS.log_sd("ear_torso")
 
 # Winter's ratios of stature (heights above the floor).
 WINTER = {"shoulder": 0.818, "hip": 0.530, "knee": 0.285, "ankle": 0.039}
@@ -52,7 +51,7 @@ REFERENCE_INPUT_PX = 384
 
 @dataclass(frozen=True)
 class SegmentPrior:
-    """Real length of a segment (metres): mean and SD over adults, and how much is its own."""
+    """Real length of a segment (metres): median and SD over adults, and how much is its own."""
 
     name: str
     length_m: float
@@ -66,29 +65,16 @@ class SegmentPrior:
     @property
     def own_log_sd(self) -> float:
         """Spread not explained by overall body size (never below 2%: proportions vary)."""
-        return math.sqrt(max(math.log1p(self.cv) ** 2 - SIZE_SD ** 2, 0.02 ** 2))
+        return ADULTS.own_log_sd(self.name)
 
 
-def _winter(a: str, b: str, cv: float) -> tuple[float, float]:
-    length = (WINTER[a] - WINTER[b]) * STATURE_M
-    return length, cv * length
-
-
-# Shoulder keypoints are taken at acromion height, as the ear-torso length (tragion - acromion) has it.
-_torso = _winter("shoulder", "hip", 0.06)  # 0.288 H = 0.487 m; CV 6%. (The geometric baseline uses 0.48.)
-_thigh = _winter("hip", "knee", 0.065)
-_shank = _winter("knee", "ankle", 0.065)
-_height = ((EAR_HEIGHT_RATIO - WINTER["ankle"]) * STATURE_M, 0.052 * (EAR_HEIGHT_RATIO - WINTER["ankle"]) * STATURE_M)
+_LANDMARKS = {"ear_torso": "tragion - acromion", "shoulder_hip": "acromion - trochanterion",
+              "ear_hip": "tragion - trochanterion", "hip_knee": "trochanterion - lateral femoral epicondyle",
+              "knee_ankle": "lateral femoral epicondyle - lateral malleolus",
+              "ear_ankle": "tragion - lateral malleolus"}
 
 PRIORS: dict[str, SegmentPrior] = {
-    "ear_torso": SegmentPrior("ear_torso", EAR_TORSO_M, EAR_TORSO_SD_M,
-                              "ANSUR II tragion - acromion height (men and women, even mix)"),
-    "shoulder_hip": SegmentPrior("shoulder_hip", *_torso, "Winter 0.288 H x ANSUR II stature, CV 6%"),
-    # SD of the sum with correlation ~0.5 between the parts: sqrt(a^2 + b^2 + a b).
-    "ear_hip": SegmentPrior("ear_hip", _torso[0] + EAR_TORSO_M,
-                            math.sqrt(_torso[1] ** 2 + EAR_TORSO_SD_M ** 2 + _torso[1] * EAR_TORSO_SD_M),
-                            "sum of the two above"),
-    "hip_knee": SegmentPrior("hip_knee", *_thigh, "Winter 0.245 H x ANSUR II stature, CV 6.5%"),
-    "knee_ankle": SegmentPrior("knee_ankle", *_shank, "Winter 0.246 H x ANSUR II stature, CV 6.5%"),
-    "ear_ankle": SegmentPrior("ear_ankle", *_height, "tragion - ankle height (0.883 H) x ANSUR II stature, CV 5.2%"),
+    name: SegmentPrior(name, ADULTS.mean_length_m(name), ADULTS.mean_length_m(name) * ADULTS.log_sd(name),
+                       f"ANSUR II {_LANDMARKS[name]} height, men and women in equal parts")
+    for name in SEGMENTS
 }

@@ -26,4 +26,5 @@ def torso_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
     sd_kp = keypoint_sd_px(depth, math.sqrt(fx * fy), camera.image_size)
     log_sd = math.sqrt(float(cue_covariance([c], sd_kp)[0, 0]) + log_sd_of_cv(c.prior.cv) ** 2)
     detail = {"cue": c.name, "length_px": round(c.length_px, 2), "prior_m": BASELINE_TORSO_M}
-    return est.with_depth(depth, log_normal_sd_m(depth, log_sd), *log_intervals(depth, log_sd), cues=(detail,))
+    return est.with_depth(depth, log_normal_sd_m(depth, log_sd), *log_intervals(depth, log_sd), cues=(detail,),
+                          systematic_log_sd=log_sd_of_cv(c.prior.cv))

@@ -24,7 +24,7 @@ from egodist.results import ImageResult, PersonDistance, rounded
 from egodist.sources.base import Frame, Intrinsics
 from egodist.sources.images import to_bgr8
 from egodist.sources.rgbd.depth import depth_at
-from egodist.stream.smooth import DepthSmoother, Smoothed
+from egodist.stream.smooth import DepthSmoother, Observation, Smoothed
 
 
 @dataclass
@@ -139,11 +139,12 @@ class StreamProcessor:
         if self.tracker is None or self.smoother is None:
             return FrameResult(frame, result, [None] * len(people), {})
         ids = self.tracker.update([p.box for p in people], [p.score for p in people], frame.timestamp_s)
-        observed: dict[int, tuple[float, float | None] | None] = {}
+        observed: dict[int, Observation | tuple[float, float | None] | None] = {}
         for p, tid in zip(people, ids, strict=True):
             if tid is None:
                 continue
-            observed[tid] = (p.depth_m, p.depth_sd_m) if p.depth_m is not None else None
+            observed[tid] = None if p.depth_m is None else \
+                Observation.of(p.depth_m, p.depth_sd_m, p.interval68_m, p.systematic_log_sd)
         smoothed = self.smoother.step(frame.timestamp_s, observed, self.tracker.alive())
         lost = sorted(t for t in smoothed if t not in observed)
         return FrameResult(frame, result, ids, smoothed, lost)

@@ -4,11 +4,13 @@ Why log-depth: the cue's error is a scale factor (relative, log-normal; see
 egodist.distance.intervals) and a person walking at constant speed changes log-depth
 smoothly at any distance. The filter is a handful of pure functions on a small immutable state.
 
-Why a floor: part of each detection's ``depth_sd_m`` is systematic for a person - the paper cue's
-body-size uncertainty (ear-torso length varies 10.4% between adults) is the same in every frame
-of that person and does not average out. Only the rest (keypoint noise) is measurement noise to
-the filter; the floor is added back to the reported interval. So intervals narrow towards the
-floor as frames accumulate, and widen again while a track is unseen (predict without update).
+Why a floor: part of each detection's spread is systematic for a person - their size and
+proportions (each estimate's ``systematic_log_sd``: egodist.distance.posterior) are the same in
+every frame and do not average out. Only the rest is measurement noise to the filter, and of that
+rest a pose model's keypoint errors repeat from frame to frame while the view changes slowly
+(``CORRELATED_NOISE_FRACTION`` of the variance), so that part joins the floor too. The floor, the
+mean over the track's frames, is added back to the reported interval: intervals narrow towards
+it as frames accumulate, never below, and widen again while a track is unseen.
 """
 
 from __future__ import annotations
@@ -16,8 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from egodist.distance.intervals import cv_of_log_sd, log_intervals, upper_sd_m
-from egodist.distance.paper import PAPER_LOG_SD
+from egodist.distance.intervals import log_intervals, log_sd_of_cv, upper_sd_m
+from egodist.distance.paper import PAPER_SYSTEMATIC_LOG_SD
 
 # White-noise acceleration of log-depth, (log units)^2 / s^3: a walker at 2 m changing speed by
 # ~1 m/s within a second changes d(log depth)/dt by ~0.5 /s.
@@ -28,6 +30,28 @@ DEFAULT_RATE_SD = 0.5
 MIN_REL_NOISE = 0.01
 # An innovation beyond this many sd means the track now follows someone else: restart it.
 RESTART_SIGMA = 5.0
+# Of a detection's non-systematic variance, the share that repeats in the next frames (a pose
+# model misplaces a keypoint the same way while the view barely changes): kept in the floor.
+CORRELATED_NOISE_FRACTION = 0.25
+
+
+@dataclass(frozen=True)
+class Observation:
+    """One detection of a track: its depth, the total log-SD of its interval, and the systematic part."""
+
+    depth_m: float
+    log_sd: float
+    systematic_log_sd: float | None = None
+
+    @classmethod
+    def of(cls, depth_m: float, depth_sd_m: float | None = None, interval68_m: tuple[float, float] | None = None,
+           systematic_log_sd: float | None = None) -> Observation:
+        """From an estimate's fields: the 68% interval's log half-width when given, else depth_sd_m / depth."""
+        if interval68_m is not None and interval68_m[0] > 0 and interval68_m[1] > interval68_m[0]:
+            log_sd = 0.5 * math.log(interval68_m[1] / interval68_m[0])
+        else:
+            log_sd = log_sd_of_cv((depth_sd_m or 0.0) / depth_m)
+        return cls(depth_m, log_sd, systematic_log_sd)
 
 
 @dataclass(frozen=True)
@@ -107,35 +131,47 @@ class DepthSmoother:
     """One filter per track id.
 
     Args:
-        systematic_log_sd: the part of each detection's spread that is constant per person (not
-            averaged out), as a log-SD (egodist.distance.methods.SYSTEMATIC_LOG_SD); default the
-            paper cue's body-size spread. 0 treats all of depth_sd_m as noise.
+        systematic_log_sd: the systematic log-SD of detections that do not carry their own
+            (egodist.distance.methods.SYSTEMATIC_LOG_SD); 0 treats all of their spread as noise.
+        correlated_noise: the share of the non-systematic variance kept in the floor.
         accel_sd, rate_sd: the motion model (see module constants).
         max_unseen_s: a track not updated for this long is forgotten (also when the tracker drops it).
     """
 
-    def __init__(self, systematic_log_sd: float = PAPER_LOG_SD, accel_sd: float = DEFAULT_ACCEL_SD,
-                 rate_sd: float = DEFAULT_RATE_SD, max_unseen_s: float = 2.0):
+    def __init__(self, systematic_log_sd: float = PAPER_SYSTEMATIC_LOG_SD, accel_sd: float = DEFAULT_ACCEL_SD,
+                 rate_sd: float = DEFAULT_RATE_SD, max_unseen_s: float = 2.0,
+                 correlated_noise: float = CORRELATED_NOISE_FRACTION):
         self.floor_log_sd = systematic_log_sd
-        self.floor_log_var = systematic_log_sd ** 2
-        # The same floor as a relative spread, to take out of a detection's relative depth_sd_m.
-        self.floor_rel = cv_of_log_sd(systematic_log_sd)
+        self.correlated_noise = correlated_noise
         self.accel_sd, self.rate_sd, self.max_unseen_s = accel_sd, rate_sd, max_unseen_s
         self.filters: dict[int, KF] = {}
+        self._floor: dict[int, tuple[float, int]] = {}  # track -> (sum of floor variances, count)
         self.restarts = 0
 
-    def measurement(self, depth_m: float, depth_sd_m: float | None) -> tuple[float, float]:
-        """(z, r): log depth and the variance of its non-systematic part."""
-        rel = (depth_sd_m or 0.0) / depth_m
-        noise = math.sqrt(max(rel * rel - self.floor_rel * self.floor_rel, MIN_REL_NOISE ** 2))
-        return math.log(depth_m), math.log1p(noise) ** 2
+    def split(self, obs: Observation) -> tuple[float, float, float]:
+        """(z, r, floor): log depth, the variance that averages out, the variance that does not."""
+        total = obs.log_sd ** 2
+        sys = self.floor_log_sd if obs.systematic_log_sd is None else obs.systematic_log_sd
+        rest = max(total - sys * sys, 0.0)
+        floor = min(sys * sys, total) + self.correlated_noise * rest
+        return math.log(obs.depth_m), max((1 - self.correlated_noise) * rest, MIN_REL_NOISE ** 2), floor
 
-    def step(self, t: float, observed: dict[int, tuple[float, float | None] | None],
+    def measurement(self, depth_m: float, depth_sd_m: float | None) -> tuple[float, float]:
+        """(z, r) of a detection given as depth and depth_sd_m (no systematic part of its own)."""
+        z, r, _ = self.split(Observation.of(depth_m, depth_sd_m))
+        return z, r
+
+    def floor_log_var(self, tid: int) -> float:
+        total, n = self._floor.get(tid, (self.floor_log_sd ** 2, 1))
+        return total / n
+
+    def step(self, t: float, observed: dict[int, Observation | tuple[float, float | None] | None],
              alive: set[int] | None = None) -> dict[int, Smoothed]:
         """Advance every filter to time t and fold in this frame's measurements.
 
-        observed: track id -> (depth_m, depth_sd_m) for tracks seen with a distance, or None for
-            tracks seen without one (predicted only). Tracks absent here are predicted only.
+        observed: track id -> an Observation (or (depth_m, depth_sd_m)) for tracks seen with a
+            distance, or None for tracks seen without one (predicted only). Tracks absent here are
+            predicted only.
         alive: ids the tracker still keeps; others are forgotten (None = keep by max_unseen_s).
         Returns the state of every live filter at t."""
         out: dict[int, Smoothed] = {}
@@ -143,28 +179,35 @@ class DepthSmoother:
             if (alive is not None and tid not in alive and tid not in observed) or \
                     t - self.filters[tid].last_update_t > self.max_unseen_s:
                 del self.filters[tid]
-        for tid, obs in observed.items():
+                self._floor.pop(tid, None)
+        for tid, raw in observed.items():
+            obs = raw if isinstance(raw, Observation) or raw is None else \
+                (Observation.of(raw[0], raw[1]) if raw[0] is not None and raw[0] > 0 else None)
             s = self.filters.get(tid)
             restarted = False
-            if obs is not None and obs[0] is not None and obs[0] > 0 and math.isfinite(obs[0]):
-                z, r = self.measurement(*obs)
+            if obs is not None and obs.depth_m > 0 and math.isfinite(obs.depth_m) and math.isfinite(obs.log_sd):
+                z, r, floor = self.split(obs)
                 if s is None:
                     s = kf_init(z, r, t, self.rate_sd)
+                    self._floor[tid] = (0.0, 0)
                 else:
                     s = kf_predict(s, t, self.accel_sd)
-                    if abs(kf_innovation(s, z, r)) > RESTART_SIGMA:
+                    if abs(kf_innovation(s, z, r / max(1 - self.correlated_noise, 1e-6))) > RESTART_SIGMA:
                         s, restarted = kf_init(z, r, t, self.rate_sd), True
+                        self._floor[tid] = (0.0, 0)
                         self.restarts += 1
                     else:
                         s = kf_update(s, z, r)
+                total, n = self._floor.get(tid, (0.0, 0))
+                self._floor[tid] = (total + floor, n + 1)
             elif s is not None:
                 s = kf_predict(s, t, self.accel_sd)
             if s is not None:
                 self.filters[tid] = s
-                out[tid] = summarize(s, self.floor_log_var, t, restarted)
+                out[tid] = summarize(s, self.floor_log_var(tid), t, restarted)
         for tid, s in self.filters.items():
             if tid not in out:
                 s = kf_predict(s, t, self.accel_sd)
                 self.filters[tid] = s
-                out[tid] = summarize(s, self.floor_log_var, t)
+                out[tid] = summarize(s, self.floor_log_var(tid), t)
         return out

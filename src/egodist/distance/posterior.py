@@ -1,0 +1,102 @@
+"""The exact posterior over log-depth from segment cues and a Gaussian-mixture population.
+
+A cue measures a segment's normalised image length u = log(l / f) = ell - x + n: ell the
+person's log segment length (drawn from the population), x the log-depth, n keypoint noise. Under
+one component k of the population (mean m_k, covariance S_k) the vector v = m_k - u is normal with
+mean x 1 and covariance C_k = S_k + S_conv + N (N the keypoint-noise covariance, S_conv the
+keypoint-convention term). With a flat prior on x, each component gives a normal posterior
+x ~ N(xhat_k, 1 / (1' C_k^-1 1)), xhat_k the generalised least squares mean, and the components are
+reweighted by how well they explain the cues' pattern (a long torso for short legs says less
+about sex than about proportions; the model takes both into account). The posterior is the
+mixture of the component posteriors: its quantiles are the intervals.
+
+Systematic vs random. Of each component's variance, a' N a (a = C^-1 1 / 1'C^-1 1, the weights of
+the cues) is keypoint noise, different in every frame; a' (S_k + S_conv) a is the person's own
+size and proportions and the keypoint convention, the same in every frame of that person; the
+spread between the components (whether the person is a man or a woman) is systematic too.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+from scipy.special import ndtr
+
+from egodist.distance.population import ADULTS, Population
+
+
+@dataclass(frozen=True)
+class LogDepthPosterior:
+    """A mixture of normals over log-depth, and the systematic part of its variance."""
+
+    weights: np.ndarray
+    means: np.ndarray
+    variances: np.ndarray
+    systematic_variances: np.ndarray  # per component: size, proportions, convention
+
+    def shifted(self, dx: float) -> LogDepthPosterior:
+        return LogDepthPosterior(self.weights, self.means + dx, self.variances, self.systematic_variances)
+
+    def cdf(self, x: float) -> float:
+        return float(self.weights @ ndtr((x - self.means) / np.sqrt(self.variances)))
+
+    def quantile(self, p: float) -> float:
+        sd = np.sqrt(self.variances)
+        if not (np.isfinite(self.means).all() and np.isfinite(sd).all() and np.isfinite(self.weights).all()):
+            return math.nan  # degenerate keypoints: the caller reports no distance
+        lo, hi = float(np.min(self.means - 9 * sd)), float(np.max(self.means + 9 * sd))
+        return float(brentq(lambda x: self.cdf(x) - p, lo, hi, xtol=1e-7))
+
+    @property
+    def mean(self) -> float:
+        return float(self.weights @ self.means)
+
+    @property
+    def variance(self) -> float:
+        return float(self.weights @ (self.variances + (self.means - self.mean) ** 2))
+
+    @property
+    def systematic_variance(self) -> float:
+        """Person-constant variance: each component's systematic part plus the spread between components."""
+        return float(self.weights @ (self.systematic_variances + (self.means - self.mean) ** 2))
+
+    @property
+    def random_variance(self) -> float:
+        return max(self.variance - self.systematic_variance, 0.0)
+
+
+def population_posterior(u: np.ndarray, segments: list[str], noise_cov: np.ndarray,
+                         population: Population = ADULTS, offsets: np.ndarray | None = None) -> LogDepthPosterior:
+    """The posterior over log-depth from cues ``u`` (log normalised lengths) of ``segments``.
+
+    noise_cov: covariance of u from keypoint noise (and any per-frame extra spread, on its diagonal).
+    offsets: per cue, a shift of the segment's mean log length (a view correction), default 0."""
+    u = np.asarray(u, float)
+    idx = population.index(segments)
+    ix = np.ix_(idx, idx)
+    shift = population.offset_log[idx] + (0.0 if offsets is None else np.asarray(offsets, float))
+    conv = population.convention_cov[ix]
+    noise = np.asarray(noise_cov, float)
+    one = np.ones(len(idx))
+    log_w, means, variances, sys_var = [], [], [], []
+    for c in population.components:
+        v = c.log_mean[idx] + shift - u
+        person = c.log_cov[ix] + conv
+        cov = person + noise
+        ci1 = np.linalg.solve(cov, one)
+        prec = float(one @ ci1)
+        a = ci1 / prec
+        xhat = float(a @ v)
+        r = v - xhat
+        _, logdet = np.linalg.slogdet(cov)
+        fit = float(r @ np.linalg.solve(cov, r))
+        log_w.append(math.log(c.weight) - 0.5 * fit - 0.5 * logdet - 0.5 * math.log(prec))
+        means.append(xhat)
+        variances.append(1.0 / prec)
+        sys_var.append(float(a @ person @ a))
+    lw = np.array(log_w)
+    w = np.exp(lw - lw.max())
+    return LogDepthPosterior(w / w.sum(), np.array(means), np.array(variances), np.array(sys_var))
