@@ -104,6 +104,9 @@ class CameraModel:
         distortion: the lens distortion of the images (keypoints are undistorted before measuring).
         origin: where this camera was taken from, as the outputs say it ("--fx", "exif",
             "camera_info:PATH", "bag:/topic", "profile:PATH", "builtin:xtion-pro", ...).
+        focal_log_sd: how uncertain the focal length is, as a log-SD (0 = exact: a calibration, or
+            the number the user gave). EXIF sets it (egodist.exif). Every depth scales with the
+            focal length, so it is systematic: the same in every frame and for every person.
     """
 
     k: float
@@ -119,9 +122,12 @@ class CameraModel:
     source: dict[str, Any] = field(default_factory=dict)
     distortion: Distortion | None = None
     origin: str | None = field(default=None, compare=False)  # provenance, not part of the camera
+    focal_log_sd: float = 0.0
 
     def __post_init__(self) -> None:
         _check_positive("k", self.k)
+        if not (math.isfinite(self.focal_log_sd) and 0.0 <= self.focal_log_sd <= 1.0):
+            raise CameraError(f"focal_log_sd must be a log-SD in [0, 1], got {self.focal_log_sd!r}")
         for n in ("a", "b"):
             if not math.isfinite(getattr(self, n)):
                 raise CameraError(f"{n} must be a finite number, got {getattr(self, n)!r}")

@@ -90,6 +90,13 @@ def camera_from_exif(path: str | os.PathLike[str], image_size: tuple[int, int] |
     return camera_from_tags(tags, stored, image_size)
 
 
+# How far an EXIF focal length is from the true one (log-SD; docs/camera.md): the focal length and
+# the focal-plane resolution are rounded and the lens breathes with focus (~2%); the 35 mm
+# equivalent is rounded to a whole millimetre and assumes the sensor's full diagonal (~4%).
+FOCAL_PLANE_LOG_SD = 0.02
+FOCAL_35MM_LOG_SD = 0.04
+
+
 def camera_from_tags(tags: dict[int, Any], stored_size: tuple[int, int],
                      image_size: tuple[int, int] | None = None) -> CameraModel | None:
     """``camera_from_exif`` on tags already read (see the module's docstring for the formulas)."""
@@ -116,17 +123,19 @@ def camera_from_tags(tags: dict[int, Any], stored_size: tuple[int, int],
             used["DigitalZoomRatio"] = zoom
         used.update({"FocalLength": f_mm, "FocalPlaneXResolution": xres, "FocalPlaneResolutionUnit": unit,
                      "PixelXDimension": ref_w})
+    focal_log_sd = FOCAL_PLANE_LOG_SD
     f35 = _number(tags.get(_FOCAL_35MM))
     if fx is None and f35 is not None:
         fx = f35 / DIAGONAL_35MM * math.hypot(sw, sh)
         used = {"FocalLengthIn35mmFilm": f35}
+        focal_log_sd = FOCAL_35MM_LOG_SD
     if fx is None or not (math.isfinite(fx) and 1 <= fx <= 1e6):
         return None
     w, h = image_size if image_size is not None else (sw, sh)
     if {w, h} != {sw, sh}:  # decoded at another size than stored (a thumbnail, a resize): fx follows the long side
         fx *= max(w, h) / max(sw, sh)
     model = CameraModel.from_intrinsics(fx, w, h)
-    return replace(model, name="exif", origin="exif",
+    return replace(model, name="exif", origin="exif", focal_log_sd=focal_log_sd,
                    source={**model.source, "method": "EXIF focal length, k = fx * L", "exif": used,
-                           "fx": round(fx, 3)})
+                           "fx": round(fx, 3), "focal_log_sd": focal_log_sd})
 

@@ -28,6 +28,8 @@ def profile_to_dict(camera: CameraModel) -> dict[str, Any]:
     d = asdict(camera)
     d["image_size"] = list(camera.image_size) if camera.image_size else None
     d.pop("origin")  # where this run took the camera from, not part of the camera
+    if not camera.focal_log_sd:
+        d.pop("focal_log_sd")  # exact (a calibration): the field is for cameras known less well
     if camera.distortion is None:
         d.pop("distortion")
     else:
@@ -60,6 +62,7 @@ def profile_from_dict(data: Any, *, origin: str = "profile") -> CameraModel:
         a, b = (_required_number(data, n, default=0.0) for n in ("a", "b"))
         fx, fy = (_field_number(data, n, positive=True, optional=True) for n in ("fx", "fy"))
         cx, cy = (_field_number(data, n, optional=True) for n in ("cx", "cy"))
+        focal_log_sd = _required_number(data, "focal_log_sd", default=0.0)
         scale = _required_number(al, "scale", default=1.0, positive=True, prefix="alignment.")
         offset = _required_number(al, "offset", default=0.0, prefix="alignment.")
     except CameraError as exc:
@@ -75,7 +78,7 @@ def profile_from_dict(data: Any, *, origin: str = "profile") -> CameraModel:
     try:
         return CameraModel(k=k, a=a, b=b, image_size=size, fx=fx, fy=fy, cx=cx, cy=cy,
                            alignment=Alignment(scale, offset), name=name, source=dict(source or {}),
-                           distortion=distortion, origin=f"profile:{origin}")
+                           distortion=distortion, origin=f"profile:{origin}", focal_log_sd=focal_log_sd)
     except CameraError as exc:
         raise CameraError(f"{origin}: {exc}") from None
 
@@ -100,7 +103,7 @@ def save_profile(camera: CameraModel, path: str | os.PathLike) -> None:
 
 
 PROFILE_FIELDS = ("schema", "k", "a", "b", "image_size", "fx", "fy", "cx", "cy", "alignment", "name", "source",
-                  "distortion")
+                  "distortion", "focal_log_sd")
 
 
 def _field_distortion(v: Any, bad: Callable[[str, str], CameraError]) -> Distortion | None:

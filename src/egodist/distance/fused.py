@@ -141,7 +141,7 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     # A cue in doubt (P(clean) below 1) weighs less: its variance grows by 1 / P(clean).
     doubt = np.diag((1.0 / np.maximum(p_clean[used], 0.05) - 1.0) * sd[used] ** 2)
     post = population_posterior(u[used], [cues[i].name for i in used], noise[np.ix_(used, used)] + doubt,
-                                population, offsets=view[used])
+                                population, offsets=view[used], scale_log_sd=camera.focal_log_sd)
     # Foreshortening only makes cues read far: the robust posterior's lean towards near (its median
     # against the clean cues' weighted mean, on the same independent approximation) moves the
     # population posterior too. Without it the estimate keeps every shortened cue's far pull.

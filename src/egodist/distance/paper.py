@@ -39,6 +39,7 @@ def paper_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
         return est.refused(f"D_et = {et.d_et_px:.1f} px is at or below the profile's a = {camera.a:.1f} px")
     # Body size, the view and the two keypoints' noise are independent relative errors.
     keypoints = log_sd_of_cv(math.sqrt(2) * KEYPOINT_SD_PX / et.d_et_px)
-    log_sd = math.sqrt(PAPER_SYSTEMATIC_LOG_SD ** 2 + VIEW_LOG_SD ** 2 + keypoints ** 2)
+    systematic = math.hypot(PAPER_SYSTEMATIC_LOG_SD, camera.focal_log_sd)
+    log_sd = math.sqrt(systematic ** 2 + VIEW_LOG_SD ** 2 + keypoints ** 2)
     return est.with_depth(depth, upper_sd_m(depth, log_sd), *log_intervals(depth, log_sd),
-                          systematic_log_sd=PAPER_SYSTEMATIC_LOG_SD)
+                          systematic_log_sd=systematic)

@@ -69,11 +69,14 @@ class LogDepthPosterior:
 
 
 def population_posterior(u: np.ndarray, segments: list[str], noise_cov: np.ndarray,
-                         population: Population = ADULTS, offsets: np.ndarray | None = None) -> LogDepthPosterior:
+                         population: Population = ADULTS, offsets: np.ndarray | None = None,
+                         scale_log_sd: float = 0.0) -> LogDepthPosterior:
     """The posterior over log-depth from cues ``u`` (log normalised lengths) of ``segments``.
 
     noise_cov: covariance of u from keypoint noise (and any per-frame extra spread, on its diagonal).
-    offsets: per cue, a shift of the segment's mean log length (a view correction), default 0."""
+    offsets: per cue, a shift of the segment's mean log length (a view correction), default 0.
+    scale_log_sd: an error shared by every cue and every person (the camera's focal length): it
+        widens each component's posterior and counts as systematic."""
     u = np.asarray(u, float)
     idx = population.index(segments)
     ix = np.ix_(idx, idx)
@@ -95,8 +98,8 @@ def population_posterior(u: np.ndarray, segments: list[str], noise_cov: np.ndarr
         fit = float(r @ np.linalg.solve(cov, r))
         log_w.append(math.log(c.weight) - 0.5 * fit - 0.5 * logdet - 0.5 * math.log(prec))
         means.append(xhat)
-        variances.append(1.0 / prec)
-        sys_var.append(float(a @ person @ a))
+        variances.append(1.0 / prec + scale_log_sd ** 2)
+        sys_var.append(float(a @ person @ a) + scale_log_sd ** 2)
     lw = np.array(log_w)
     w = np.exp(lw - lw.max())
     return LogDepthPosterior(w / w.sum(), np.array(means), np.array(variances), np.array(sys_var))
