@@ -52,12 +52,18 @@ FOLDED_SHANK_DROP = 0.5
 FOLDED_KNEE_DEG = 60.0  # a chair bends the knee to ~90 degrees, a squat to ~30-50
 SQUAT_LEG_DROP = 0.55  # hips within ~0.27 m of the ankles, vertically, for a 0.49 m torso
 BEND_TILT_DEG = 30.0
-BEND_RATIO = 0.85  # cos 32 degrees; 99.5% of standing synthetic ANSUR II people (2% keypoint noise) are above
+BEND_RATIO = 0.7  # a torso bent 46 degrees out of the image; real proportions (ANSUR II) reach 0.76 upright
 # The cues an upright body is needed for: refused for seated and crouching people.
 LEG_CUES = ("hip_knee", "knee_ankle", "ear_ankle")
 TORSO_CUES = ("ear_torso", "shoulder_hip", "ear_hip")
 # A bent torso's extra log-SD: as much out of the image plane as across it, -log cos(tilt), at most this.
 MAX_BEND_LOG_SD = 0.5
+# A feature counts against standing only when past its threshold by this many of its own noise SDs
+# (from the keypoint noise the estimator assumes, egodist.distance.cues.keypoint_sd_px): more for a
+# bend, whose consequences for a standing person misread are larger (its legs moved, its torso
+# widened), less for the legs (a standing person read seated loses only its standing height).
+EVIDENCE_SIGMAS = 1.5
+LEG_EVIDENCE_SIGMAS = 0.5
 
 
 @dataclass(frozen=True)
@@ -91,28 +97,41 @@ def _angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
     return math.degrees(math.acos(max(-1.0, min(1.0, float(u @ v) / n))))
 
 
-def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> PostureResult:
-    """The posture of one pose (pixels of a pinhole camera, best in the level view)."""
+def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, noise_px: np.ndarray | None = None) -> PostureResult:
+    """The posture of one pose (pixels of a pinhole camera, best in the level view).
+
+    ``noise_px``: per-keypoint SD of each coordinate in pixels (egodist.distance.cues.keypoint_sd_px);
+    with it, each feature must pass its threshold by EVIDENCE_SIGMAS of its own noise before it
+    counts against standing (a noisy hip must not make a standing person seated). None: no margin."""
     xy = np.asarray(pose.keypoints, dtype=float)
     ok = pose.visible(min_score)
+    sdk = np.zeros(17) if noise_px is None else np.asarray(noise_px, dtype=float)
+    k_sig = 0.0 if noise_px is None else EVIDENCE_SIGMAS
+    k_leg = 0.0 if noise_px is None else LEG_EVIDENCE_SIGMAS
 
-    def mid(*names: str) -> np.ndarray | None:
+    def mid(*names: str) -> tuple[np.ndarray, float] | None:
         seen = [KP[n] for n in names if ok[KP[n]]]
-        return xy[seen].mean(axis=0) if seen else None
+        if not seen:
+            return None
+        return xy[seen].mean(axis=0), float(np.sqrt(np.sum(sdk[seen] ** 2)) / len(seen))
 
-    sh, hip = mid("left_shoulder", "right_shoulder"), mid("left_hip", "right_hip")
-    if sh is None or hip is None:
+    shm, hipm = mid("left_shoulder", "right_shoulder"), mid("left_hip", "right_hip")
+    if shm is None or hipm is None:
         return PostureResult("unknown", {"torso_tilt_deg": None})
+    (sh, s_sh), (hip, s_hip) = shm, hipm
     v = sh - hip
     torso_px = float(np.hypot(*v))
     if torso_px < 1.0:
         return PostureResult("unknown", {"torso_tilt_deg": None})
+    s_torso = math.hypot(s_sh, s_hip)  # noise of the torso's length (and of its end across it)
     tilt = math.degrees(math.atan2(abs(float(v[0])), -float(v[1])))  # 0 upright, 90 level, 180 upside down
+    s_tilt = math.degrees(s_torso / torso_px)
     torso_m = P.PRIORS["shoulder_hip"].length_m
     thigh_px = torso_px * P.PRIORS["hip_knee"].length_m / torso_m  # each segment at the torso's scale
     shank_px = torso_px * P.PRIORS["knee_ankle"].length_m / torso_m
     thigh_drop = shank_drop = leg_drop = knee_angle = hip_angle = None
-    leg_scale = None
+    s_td = s_sd = 0.0
+    legs: list[tuple[float, float]] = []  # (scale, relative noise) of each straight leg
     side_on_fold = False  # a knee bent hard with its thigh seen at length (not turned toward the camera)
     for side in ("left", "right"):
         h, k, a, s = (KP[f"{side}_{n}"] for n in ("hip", "knee", "ankle", "shoulder"))
@@ -120,42 +139,47 @@ def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> PostureResult:
             continue
         td = float(xy[k, 1] - xy[h, 1]) / thigh_px
         if thigh_drop is None or td > thigh_drop:
-            thigh_drop = td
+            thigh_drop, s_td = td, math.hypot(sdk[h], sdk[k]) / thigh_px
             hip_angle = _angle(xy[s], xy[h], xy[k]) if ok[s] else None
         if ok[a]:
             sd = float(xy[a, 1] - xy[k, 1]) / shank_px
             ld = float(xy[a, 1] - xy[h, 1]) / torso_px
             angle = _angle(xy[h], xy[k], xy[a])
             if shank_drop is None or sd > shank_drop:
-                shank_drop, knee_angle = sd, angle
+                shank_drop, knee_angle, s_sd = sd, angle, math.hypot(sdk[k], sdk[a]) / shank_px
             thigh_len = float(np.hypot(*(xy[k] - xy[h]))) / thigh_px
             side_on_fold |= bool(angle < FOLDED_KNEE_DEG and thigh_len >= UPRIGHT_DROP)
             leg_drop = ld if leg_drop is None else max(leg_drop, ld)
             # Scale of a straight leg (pixels per metre of thigh + shank), against the torso's.
             if td >= UPRIGHT_DROP and sd >= UPRIGHT_DROP:
                 leg_m = P.PRIORS["hip_knee"].length_m + P.PRIORS["knee_ankle"].length_m
-                ls = (float(np.hypot(*(xy[k] - xy[h]))) + float(np.hypot(*(xy[a] - xy[k])))) / leg_m
-                leg_scale = ls if leg_scale is None else max(leg_scale, ls)
-    ratio = None if leg_scale is None else (torso_px / torso_m) / leg_scale
+                leg_px = float(np.hypot(*(xy[k] - xy[h]))) + float(np.hypot(*(xy[a] - xy[k])))
+                legs.append((leg_px / leg_m, math.hypot(sdk[h], sdk[a]) / leg_px))
+    # Both straight legs' mean scale (the longer one alone would be biased long by the noise).
+    ratio = None if not legs else (torso_px / torso_m) / float(np.mean([g[0] for g in legs]))
+    s_leg = float(np.sqrt(np.sum([g[1] ** 2 for g in legs]))) / max(len(legs), 1)
+    s_ratio = 0.0 if ratio is None else ratio * math.hypot(s_torso / torso_px, s_leg)
     evidence: dict[str, float | None] = {
         "torso_tilt_deg": tilt, "thigh_drop": thigh_drop, "shank_drop": shank_drop, "leg_drop": leg_drop,
         "torso_leg_ratio": ratio, "knee_angle_deg": knee_angle, "hip_angle_deg": hip_angle,
-        "face_seen": float(bool(ok[KP["nose"]] and (ok[KP["left_eye"]] or ok[KP["right_eye"]])))}
+        "face_seen": float(bool(ok[KP["nose"]] and (ok[KP["left_eye"]] or ok[KP["right_eye"]]))),
+        "noise_thigh_drop": s_td if noise_px is not None else None,
+        "noise_torso_leg_ratio": s_ratio if noise_px is not None and ratio is not None else None}
     # A torso leaning across the image may lean as far toward the camera; one shortened against
     # straight legs has lost that much length.
     bend = 0.0
-    if tilt >= BEND_TILT_DEG:
+    if tilt - k_sig * s_tilt >= BEND_TILT_DEG:
         bend = -math.log(max(math.cos(math.radians(min(tilt, 89.0))), 1e-3))
-    if ratio is not None and ratio < BEND_RATIO:
+    if ratio is not None and ratio + k_sig * s_ratio < BEND_RATIO:
         bend = max(bend, -math.log(ratio))
     bend = min(bend, MAX_BEND_LOG_SD)
     bent = bend > 0
-    if thigh_drop is not None and thigh_drop < UPRIGHT_DROP:
+    if thigh_drop is not None and thigh_drop + k_leg * s_td < UPRIGHT_DROP:
         # Folded: the knee bent hard, or the hips down near the feet (legs raised above the hips, as
         # on a person sitting on the floor, are seated, not folded).
         folded = side_on_fold or (leg_drop is not None and 0 <= leg_drop < SQUAT_LEG_DROP)
         return PostureResult("crouching" if folded else "seated", evidence, bend)
-    if shank_drop is not None and shank_drop < FOLDED_SHANK_DROP:  # upright thigh, shank level: kneeling
+    if shank_drop is not None and shank_drop + k_leg * s_sd < FOLDED_SHANK_DROP:  # upright thigh, level shank
         return PostureResult("crouching", evidence, bend)
     if bent:
         return PostureResult("bending", evidence, bend)
