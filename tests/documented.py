@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import math
 
-# `make run` (the README's first command): the astronaut photo at --hfov 60 puts her at 0.575 m
+# `make run` (the README's first command): the astronaut photo at --hfov 60 puts her at 0.599 m
 # (the default configuration: MoveNet + tiles, fused).
 ASTRONAUT_HFOV_DEG = 60.0
-ASTRONAUT_DEPTH_M = 0.575
+ASTRONAUT_DEPTH_M = 0.599
 
 
 def astronaut_depth_m(hfov_deg: float) -> float:

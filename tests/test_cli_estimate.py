@@ -14,7 +14,7 @@ import pytest
 from documented import astronaut_depth_m
 
 # 5%: the photo re-encoded (this JPEG vs the lossless PNGs) moves the model's keypoints by a pixel or
-# two: 0.72-0.74 m against the documented 0.71 m at this field of view.
+# two: 0.75-0.77 m against the documented 0.74 m at this field of view.
 ASTRONAUT_DEPTH_HFOV50_M = astronaut_depth_m(50.0)
 
 

@@ -34,8 +34,8 @@ def test_astronaut_is_found_with_ears_and_shoulders(movenet, astronaut_bgr):
 
 
 def test_astronaut_gets_the_documented_distance(movenet, astronaut_bgr):
-    # `make run`'s 0.575 m at hfov 60, scaled to hfov 50 (0.71 m). 5%: this is MoveNet alone, without
-    # the default tiles, on the lossless photo (0.739 m); the keypoints move by a pixel or two.
+    # `make run`'s 0.599 m at hfov 60, scaled to hfov 50 (0.74 m). 5%: this is MoveNet alone, without
+    # the default tiles, on the lossless photo (0.770 m); the keypoints move by a pixel or two.
     cam = CameraModel.from_hfov(50.0, 512, 512)
     result = pipeline.Estimator(cam, movenet).estimate(astronaut_bgr)
     p = max(result.people, key=lambda p: p.score)

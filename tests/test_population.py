@@ -5,6 +5,7 @@ draws from the summary statistics the estimator uses; the tests skip when the da
 Figures: docs/accuracy.md "Population draws".
 """
 
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -75,18 +76,39 @@ def _coverage(noise, n, seed):
 
 @needs_ansur
 def test_population_alone_the_intervals_cover_at_least_nominal():
-    # Exact keypoints: only the people's own lengths (and where a model marks the landmarks) vary.
-    # Measured 77% / 99% (docs/accuracy.md): the doubt weighting widens them beyond nominal.
+    # Exact keypoints: only the people's own lengths (and where a model marks the landmarks) vary,
+    # while the estimator still assumes noisy keypoints: wider than nominal (measured 78% / 99%).
     c68, c95 = _coverage(0.0, 1000, 3)
     assert 0.68 <= c68 <= 0.85 and 0.95 <= c95 <= 1.0
 
 
 @needs_ansur
-def test_with_the_assumed_keypoint_noise_the_intervals_are_near_nominal():
-    # Keypoint noise at the level the estimator assumes: measured 55% / 87% over 2000 people
-    # (docs/accuracy.md: too narrow, the issue's +-3 points are not met yet).
-    c68, c95 = _coverage(1.0, 2000, 5)
-    assert 0.50 <= c68 <= 0.75 and 0.83 <= c95 <= 0.99
+def test_with_the_assumed_keypoint_noise_both_methods_cover_near_nominal():
+    # 2000 real people standing as people do (knees and hips flexed up to 15-20 degrees), 2-10 m,
+    # yaw +-60, below a camera pitched 0-20 degrees (given), keypoint noise at the level the
+    # estimator assumes. Measured (docs/accuracy.md "Population draws"): fused 64% / 92%, paper
+    # 63% / 95%; the issue's goal, +-3 points of nominal, is not quite met at the 68% level.
+    from egodist.distance.methods import METHODS
+    from postures import POSTURE_MAKERS, pitched
+
+    rng = np.random.default_rng(5)
+    hits = {"fused": [], "paper": []}
+    for body in ansur_people(rng, 2000):
+        z, pitch = rng.uniform(2, 10), rng.uniform(0, 20)
+        level = place(POSTURE_MAKERS["standing"](rng, body), rng.uniform(-0.3, 0.3) * z, z, rng.uniform(-60, 60))
+        pts = pitched(level, pitch)
+        cam = dataclasses.replace(CAM, pitch_deg=pitch)
+        pose = _pose(pts, rng, 1.0)
+        zt = torso_depth(pts)
+        for m, out in hits.items():
+            e = METHODS[m](pose, cam, 0.2)
+            if e.depth_m is not None:
+                out.append((e.interval68_m[0] <= zt <= e.interval68_m[1], e.interval95_m[0] <= zt <= e.interval95_m[1]))
+    f68, f95 = np.mean(hits["fused"], axis=0)
+    p68, p95 = np.mean(hits["paper"], axis=0)
+    assert len(hits["fused"]) == 2000 and len(hits["paper"]) > 1950
+    assert 0.62 <= f68 <= 0.71 and 0.91 <= f95 <= 0.98
+    assert 0.58 <= p68 <= 0.71 and 0.92 <= p95 <= 0.98
 
 
 @needs_ansur
@@ -97,7 +119,7 @@ def test_a_smoothed_track_keeps_the_person_constant_part_of_its_interval():
     rng = np.random.default_rng(11)
     inside, narrow_inside = [], []
     for body in ansur_people(rng, 60):
-        sm, naive = DepthSmoother(), DepthSmoother(systematic_log_sd=0.0, correlated_noise=0.0)
+        sm, naive = DepthSmoother(), DepthSmoother(systematic_log_sd=0.0, correlated_noise=0.0, adapt=False)
         yaw = rng.uniform(-40, 40)
         for i in range(90):
             z = 6.0 - 4.0 * i / 89

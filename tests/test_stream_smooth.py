@@ -91,10 +91,24 @@ def test_measurement_noise_is_the_part_above_the_floor():
 
 
 def test_a_track_floor_follows_its_own_detections_systematic_part():
-    sm = DepthSmoother(correlated_noise=0.0)
+    sm = DepthSmoother(correlated_noise=0.0, adapt=False)
     for i in range(60):
         out = sm.step(i / 30, {1: Observation(3.0, math.hypot(0.05, 0.08), 0.05),
                                2: Observation(3.0, math.hypot(0.12, 0.08), 0.12)})
     half = {t: 0.5 * math.log(s.interval68_m[1] / s.interval68_m[0]) for t, s in out.items()}
     # Each narrows to its own floor (plus what the motion model keeps), not to a common one.
     assert 0.05 <= half[1] < 0.07 and 0.12 <= half[2] < 0.13
+
+
+def test_detections_that_do_not_scatter_keep_their_interval_and_noisy_ones_narrow():
+    # The same detection frame after frame (a still view: the pose model repeats its keypoint errors)
+    # says nothing new: its interval must not shrink to the systematic floor. Detections that
+    # scatter as much as their noise says are averaged down towards it.
+    rng = np.random.default_rng(3)
+    sm = DepthSmoother(correlated_noise=0.0)
+    for i in range(90):
+        out = sm.step(i / 30, {1: Observation(3.0, math.hypot(SYS, 0.08), SYS),
+                               2: Observation(3.0 * math.exp(rng.normal(0, 0.08)), math.hypot(SYS, 0.08), SYS)})
+    half = {t: 0.5 * math.log(s.interval68_m[1] / s.interval68_m[0]) for t, s in out.items()}
+    assert half[1] > 0.97 * math.hypot(SYS, 0.08)
+    assert SYS <= half[2] < 0.5 * (SYS + math.hypot(SYS, 0.08))

@@ -67,9 +67,12 @@ class _Points:
         return got or None
 
 
-def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: PostureResult | None = None) -> list[Cue]:
+def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: PostureResult | None = None,
+                 noise_px: np.ndarray | None = None) -> list[Cue]:
     """Every segment cue this pose allows (pixels of the original image, or of its level view).
-    With a ``posture`` (egodist.distance.posture) the cues are gated by it (``apply_posture``)."""
+    With a ``posture`` (egodist.distance.posture) the cues are gated by it (``apply_posture``).
+    ``noise_px``: the keypoints' expected noise (per axis, pixels; ``keypoint_sd_px``): a thigh or
+    shank seen on both sides then uses both where they agree within it (see below)."""
     pts = _Points(pose, min_score)
     cues: list[Cue] = []
 
@@ -124,17 +127,25 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: Post
     # Ear-hip repeats ear-torso + shoulder-hip (same keypoints): only when one of those is missing.
     if ear is not None and hips and not ({"ear_torso", "shoulder_hip"} <= {c.name for c in cues}):
         add("ear_hip", (ear,), hips)
-    # Thigh and shank: of the two sides, the longer (foreshortening only shortens).
+    # Thigh and shank: of the two sides, the longer (foreshortening only shortens), unless the two
+    # agree within the keypoints' noise: the longer of two noisy lengths is biased long (by ~0.56
+    # of their difference's SD), so then both sides are used together.
     for name, top, bottom in (("hip_knee", "hip", "knee"), ("knee_ankle", "knee", "ankle")):
-        best = None
+        sides = []
         for side in ("left", "right"):
             if pts.has(f"{side}_{top}", f"{side}_{bottom}"):
                 a, b = (KP[f"{side}_{top}"],), (KP[f"{side}_{bottom}"],)
-                ln = float(np.hypot(*(pts.mid(a) - pts.mid(b))))
-                if best is None or ln > best[0]:
-                    best = (ln, a, b)
-        if best is not None:
-            add(name, best[1], best[2], note="longer side")
+                sides.append((float(np.hypot(*(pts.mid(a) - pts.mid(b)))), a, b))
+        if not sides:
+            continue
+        best = max(sides, key=lambda v: v[0])
+        if len(sides) == 2 and noise_px is not None:
+            (l1, a1, b1), (l2, a2, b2) = sides
+            var = lambda a, b: float(noise_px[a[0]] ** 2 + noise_px[b[0]] ** 2)  # noqa: E731
+            if abs(l1 - l2) <= 2.0 * math.sqrt(var(a1, b1) + var(a2, b2)):
+                add(name, a1 + a2, b1 + b2, note="both sides")
+                continue
+        add(name, best[1], best[2], note="longer side")
     # Whole standing height: head (ears, else nose) to ankles.
     ankles = pts.pair("left_ankle", "right_ankle")
     head = pts.pair("left_ear", "right_ear")

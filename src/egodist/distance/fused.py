@@ -148,8 +148,9 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     f = math.sqrt(fx * fy)
     # The posture, read against the keypoint noise expected at the cues' depth.
     rough = float(np.median([c.length_m * focal_along(c.direction, fx, fy) / c.length_px for c in cues]))
-    posture = classify(seen, min_score, keypoint_sd_px(rough, f, camera.image_size))
-    cues = apply_posture(cues, posture)
+    rough_noise = keypoint_sd_px(rough, f, camera.image_size)
+    posture = classify(seen, min_score, rough_noise)
+    cues = apply_posture(measure_cues(seen, min_score, noise_px=rough_noise * noise_scale), posture)
     keep = [i for i, c in enumerate(cues) if not c.refused]
     if not keep:
         return None, cues
@@ -166,14 +167,16 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     u, y = u - moved, y + moved
     view = np.log([c.length_m / P.PRIORS[c.name].length_m for c in cues])  # 2D ear-torso: lateral offset
     z0 = math.exp(float(np.median(y[keep])))
-    # Per-cue spread beyond keypoint noise: a view's or a bent torso's (extra_log_sd), and a segment
-    # that may lie off the torso point's depth (depth_offset_m, relative to the depth).
-    extra = np.hypot([c.extra_log_sd for c in cues], np.array([c.depth_offset_m for c in cues]) / z0)
+    # Per-cue spread beyond keypoint noise: a view's or a bent torso's (extra_log_sd, changes as the
+    # person moves), and a segment that may lie off the torso point's depth (depth_offset_m relative
+    # to the depth: a seated person's legs stay where they are, so it counts as systematic).
+    extra = np.array([c.extra_log_sd for c in cues])
+    offset = np.array([c.depth_offset_m for c in cues]) / z0
     sd_kp = keypoint_sd_px(z0, f, camera.image_size)
     noise = cue_covariance(cues, sd_kp) * noise_scale ** 2 + np.diag(extra ** 2)
     # 1. The robust check: each cue against the others, with its own proportion's spread.
     own = np.array([population.own_log_sd(c.name) for c in cues])
-    sd = np.sqrt(np.diag(noise) + own ** 2)
+    sd = np.sqrt(np.diag(noise) + own ** 2 + offset ** 2)
     med0, _, _, p_kept = combine(y[keep], sd[keep], size_log_sd=0.0)
     p_clean = np.zeros(len(cues))
     p_clean[keep] = p_kept
@@ -182,14 +185,18 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     # A cue in doubt (P(clean) below 1) weighs less: its variance grows by 1 / P(clean).
     doubt = np.diag((1.0 / np.maximum(p_clean[used], 0.05) - 1.0) * sd[used] ** 2)
     post = population_posterior(u[used], [cues[i].name for i in used], noise[np.ix_(used, used)] + doubt,
-                                population, offsets=view[used], scale_log_sd=camera.focal_log_sd)
-    # Foreshortening only makes cues read far: the robust posterior's lean towards near (its median
-    # against the clean cues' weighted mean, on the same independent approximation) moves the
-    # population posterior too. Without it the estimate keeps every shortened cue's far pull.
+                                population, offsets=view[used], scale_log_sd=camera.focal_log_sd,
+                                person_extra=offset[used] ** 2)
+    # Foreshortening only makes cues read far. When the cues disagree beyond what their noise and
+    # proportions explain (their chi-square above its mean + 2 SD), some are shortened: the robust
+    # median's lean towards near (against the cues' weighted mean) then moves the posterior too.
+    # Cues that agree (a person standing straight) get no lean: it would bias them near.
     w = 1.0 / sd[used] ** 2
-    lean = med0 - float(w @ y[used]) / float(w.sum())
-    if lean < 0:
-        post = post.shifted(lean)
+    mean_y = float(w @ y[used]) / float(w.sum())
+    chi2 = float(w @ (y[used] - mean_y) ** 2)
+    dof = len(used) - 1
+    if dof > 0 and chi2 > dof + 2.0 * math.sqrt(2.0 * dof) and med0 < mean_y:
+        post = post.shifted(med0 - mean_y)
     med = post.quantile(0.5)
     i68 = (post.quantile(0.1587), post.quantile(0.8413))
     i95 = (post.quantile(0.025), post.quantile(0.975))

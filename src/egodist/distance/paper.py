@@ -14,8 +14,9 @@ from egodist.pose.base import Pose
 # Relative SD (a linear CV) of the paper's cue from body size alone: ANSUR II ear-torso length, 10.4%.
 PAPER_RELATIVE_SD = EAR_TORSO_LENGTH_SD_M / EAR_TORSO_LENGTH_M
 PAPER_LOG_SD = log_sd_of_cv(PAPER_RELATIVE_SD)  # the same spread as a log-SD
-# Keypoint localisation noise (px, per point) for the error bar: MoveNet-class models are good
-# to a few pixels on a person of a few hundred pixels.
+# Keypoint localisation noise (px, per point): the least the error bar assumes. The noise itself is
+# the fused method's model (egodist.distance.cues.keypoint_sd_px: COCO's per-keypoint sigmas at the
+# person's scale), so both methods' intervals rest on one noise assumption.
 KEYPOINT_SD_PX = 3.0
 # The interval's person-constant part: the ear-torso length over ANSUR II men and women (log-SD
 # 0.094) and where a model puts ear and shoulder on the landmarks (egodist.distance.population).
@@ -25,6 +26,21 @@ PAPER_SYSTEMATIC_LOG_SD = math.sqrt(float(ADULTS.log_cov[_I, _I] + ADULTS.conven
 # it 0-8% longer with the person's yaw; uniform over that range, an SD of 2.3% that changes as the
 # person turns (not constant along a track).
 VIEW_LOG_SD = 0.023
+
+
+def _d_et_noise_px(et, depth: float, camera: CameraModel) -> float:
+    """SD (pixels) of D_et from the ear's and the torso point's noise along the ear-torso line."""
+    from egodist.distance.cues import focal_lengths, keypoint_sd_px
+    from egodist.pose.base import KP
+
+    fx, fy = focal_lengths(camera)
+    sd = keypoint_sd_px(depth, math.sqrt(fx * fy), camera.image_size)
+    ear = sd[KP[f"{et.ear_side}_ear"]]
+    shoulders = sd[[KP["left_shoulder"], KP["right_shoulder"]]]
+    # The shoulder midpoint averages two points; OpenPose's Neck is one point of about a shoulder's noise.
+    torso = math.sqrt(float(shoulders @ shoulders)) / 2 if et.torso_source == "shoulder_midpoint" else \
+        float(shoulders.mean())
+    return max(math.hypot(ear, torso), math.sqrt(2) * KEYPOINT_SD_PX)
 
 
 def paper_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE) -> DistanceEstimate:
@@ -38,7 +54,7 @@ def paper_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
     if not math.isfinite(depth) or depth <= 0:
         return est.refused(f"D_et = {et.d_et_px:.1f} px is at or below the profile's a = {camera.a:.1f} px")
     # Body size, the view and the two keypoints' noise are independent relative errors.
-    keypoints = log_sd_of_cv(math.sqrt(2) * KEYPOINT_SD_PX / et.d_et_px)
+    keypoints = log_sd_of_cv(_d_et_noise_px(et, depth, camera) / et.d_et_px)
     systematic = math.hypot(PAPER_SYSTEMATIC_LOG_SD, camera.focal_log_sd)
     log_sd = math.sqrt(systematic ** 2 + VIEW_LOG_SD ** 2 + keypoints ** 2)
     return est.with_depth(depth, upper_sd_m(depth, log_sd), *log_intervals(depth, log_sd),

@@ -70,18 +70,22 @@ class LogDepthPosterior:
 
 def population_posterior(u: np.ndarray, segments: list[str], noise_cov: np.ndarray,
                          population: Population = ADULTS, offsets: np.ndarray | None = None,
-                         scale_log_sd: float = 0.0) -> LogDepthPosterior:
+                         scale_log_sd: float = 0.0, person_extra: np.ndarray | None = None) -> LogDepthPosterior:
     """The posterior over log-depth from cues ``u`` (log normalised lengths) of ``segments``.
 
     noise_cov: covariance of u from keypoint noise (and any per-frame extra spread, on its diagonal).
     offsets: per cue, a shift of the segment's mean log length (a view correction), default 0.
     scale_log_sd: an error shared by every cue and every person (the camera's focal length): it
-        widens each component's posterior and counts as systematic."""
+        widens each component's posterior and counts as systematic.
+    person_extra: per cue, a variance that stays with the person from frame to frame (a posture's
+        depth offset): added to the population's, systematic too."""
     u = np.asarray(u, float)
     idx = population.index(segments)
     ix = np.ix_(idx, idx)
     shift = population.offset_log[idx] + (0.0 if offsets is None else np.asarray(offsets, float))
     conv = population.convention_cov[ix]
+    if person_extra is not None:
+        conv = conv + np.diag(np.asarray(person_extra, float))
     noise = np.asarray(noise_cov, float)
     one = np.ones(len(idx))
     log_w, means, variances, sys_var = [], [], [], []

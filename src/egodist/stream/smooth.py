@@ -31,8 +31,12 @@ MIN_REL_NOISE = 0.01
 # An innovation beyond this many sd means the track now follows someone else: restart it.
 RESTART_SIGMA = 5.0
 # Of a detection's non-systematic variance, the share that repeats in the next frames (a pose
-# model misplaces a keypoint the same way while the view barely changes): kept in the floor.
+# model misplaces a keypoint the same way while the view barely changes): kept in the floor. It is
+# the least share: a track whose detections scatter less from frame to frame than their claimed
+# noise (a person standing still, the same view) keeps the part that does not scatter as well.
 CORRELATED_NOISE_FRACTION = 0.25
+# Weight of one frame in the running means of a track's scatter (about the last 20 frames).
+SCATTER_RATE = 0.05
 
 
 @dataclass(frozen=True)
@@ -133,28 +137,52 @@ class DepthSmoother:
     Args:
         systematic_log_sd: the systematic log-SD of detections that do not carry their own
             (egodist.distance.methods.SYSTEMATIC_LOG_SD); 0 treats all of their spread as noise.
-        correlated_noise: the share of the non-systematic variance kept in the floor.
+        correlated_noise: the least share of the non-systematic variance kept in the floor.
+        adapt: raise that share for a track whose detections scatter less than their noise says
+            (False: keep ``correlated_noise`` always).
         accel_sd, rate_sd: the motion model (see module constants).
         max_unseen_s: a track not updated for this long is forgotten (also when the tracker drops it).
     """
 
     def __init__(self, systematic_log_sd: float = PAPER_SYSTEMATIC_LOG_SD, accel_sd: float = DEFAULT_ACCEL_SD,
                  rate_sd: float = DEFAULT_RATE_SD, max_unseen_s: float = 2.0,
-                 correlated_noise: float = CORRELATED_NOISE_FRACTION):
+                 correlated_noise: float = CORRELATED_NOISE_FRACTION, adapt: bool = True):
         self.floor_log_sd = systematic_log_sd
         self.correlated_noise = correlated_noise
+        self.adapt = adapt
         self.accel_sd, self.rate_sd, self.max_unseen_s = accel_sd, rate_sd, max_unseen_s
         self.filters: dict[int, KF] = {}
-        self._floor: dict[int, tuple[float, int]] = {}  # track -> (sum of floor variances, count)
+        self._floor: dict[int, tuple[float, int]] = {}  # track -> (sum of systematic variances, count)
+        self._correlated: dict[int, float] = {}  # track -> the latest detection's correlated variance
+        self._scatter: dict[int, tuple[float, float]] = {}  # track -> running (excess innovation^2, claimed rest)
         self.restarts = 0
 
-    def split(self, obs: Observation) -> tuple[float, float, float]:
-        """(z, r, floor): log depth, the variance that averages out, the variance that does not."""
+    def split(self, obs: Observation, correlated: float | None = None) -> tuple[float, float, float]:
+        """(z, r, floor): log depth, the variance that averages out, the variance that does not
+        (systematic + the ``correlated`` share of the rest; default the least share)."""
+        share = self.correlated_noise if correlated is None else correlated
+        sys2, rest = self._parts(obs)
+        return math.log(obs.depth_m), max((1 - share) * rest, MIN_REL_NOISE ** 2), sys2 + share * rest
+
+    def _parts(self, obs: Observation) -> tuple[float, float]:
+        """(systematic variance, the rest) of a detection's log-depth variance."""
         total = obs.log_sd ** 2
         sys = self.floor_log_sd if obs.systematic_log_sd is None else obs.systematic_log_sd
-        rest = max(total - sys * sys, 0.0)
-        floor = min(sys * sys, total) + self.correlated_noise * rest
-        return math.log(obs.depth_m), max((1 - self.correlated_noise) * rest, MIN_REL_NOISE ** 2), floor
+        return min(sys * sys, total), max(total - sys * sys, 0.0)
+
+    def _share(self, tid: int, s: KF, z: float, rest: float) -> float:
+        """The correlated share for this track: what its detections' frame-to-frame scatter does not show."""
+        if not self.adapt:
+            return self.correlated_noise
+        excess, claimed = self._scatter.get(tid, (rest, rest))
+        e2 = max((z - s.x0) ** 2 - s.p00, 0.0)  # the innovation beyond the state's own uncertainty
+        excess = (1 - SCATTER_RATE) * excess + SCATTER_RATE * e2
+        claimed = (1 - SCATTER_RATE) * claimed + SCATTER_RATE * rest
+        self._scatter[tid] = (excess, claimed)
+        # Only a scatter well below the claimed noise counts (a running mean of squares fluctuates by
+        # ~25% over 20 frames): at half of it or less the share grows, to all of it at none.
+        seen = min(2.0 * excess / claimed, 1.0) if claimed > 0 else 1.0
+        return max(self.correlated_noise, 1.0 - seen)
 
     def measurement(self, depth_m: float, depth_sd_m: float | None) -> tuple[float, float]:
         """(z, r) of a detection given as depth and depth_sd_m (no systematic part of its own)."""
@@ -162,8 +190,13 @@ class DepthSmoother:
         return z, r
 
     def floor_log_var(self, tid: int) -> float:
+        """The track's floor: the mean systematic variance of its detections plus the latest correlated part."""
         total, n = self._floor.get(tid, (self.floor_log_sd ** 2, 1))
-        return total / n
+        return total / max(n, 1) + self._correlated.get(tid, 0.0)
+
+    def _forget(self, tid: int) -> None:
+        for d in (self._floor, self._correlated, self._scatter):
+            d.pop(tid, None)
 
     def step(self, t: float, observed: dict[int, Observation | tuple[float, float | None] | None],
              alive: set[int] | None = None) -> dict[int, Smoothed]:
@@ -179,27 +212,32 @@ class DepthSmoother:
             if (alive is not None and tid not in alive and tid not in observed) or \
                     t - self.filters[tid].last_update_t > self.max_unseen_s:
                 del self.filters[tid]
-                self._floor.pop(tid, None)
+                self._forget(tid)
         for tid, raw in observed.items():
             obs = raw if isinstance(raw, Observation) or raw is None else \
                 (Observation.of(raw[0], raw[1]) if raw[0] is not None and raw[0] > 0 else None)
             s = self.filters.get(tid)
             restarted = False
             if obs is not None and obs.depth_m > 0 and math.isfinite(obs.depth_m) and math.isfinite(obs.log_sd):
-                z, r, floor = self.split(obs)
+                sys2, rest = self._parts(obs)
+                z = math.log(obs.depth_m)
                 if s is None:
-                    s = kf_init(z, r, t, self.rate_sd)
-                    self._floor[tid] = (0.0, 0)
+                    self._forget(tid)
+                    share = self.correlated_noise
+                    s = kf_init(z, max((1 - share) * rest, MIN_REL_NOISE ** 2), t, self.rate_sd)
                 else:
                     s = kf_predict(s, t, self.accel_sd)
-                    if abs(kf_innovation(s, z, r / max(1 - self.correlated_noise, 1e-6))) > RESTART_SIGMA:
-                        s, restarted = kf_init(z, r, t, self.rate_sd), True
-                        self._floor[tid] = (0.0, 0)
+                    if abs(kf_innovation(s, z, max(rest, MIN_REL_NOISE ** 2))) > RESTART_SIGMA:
+                        self._forget(tid)
+                        share = self.correlated_noise
+                        s, restarted = kf_init(z, max((1 - share) * rest, MIN_REL_NOISE ** 2), t, self.rate_sd), True
                         self.restarts += 1
                     else:
-                        s = kf_update(s, z, r)
+                        share = self._share(tid, s, z, rest)
+                        s = kf_update(s, z, max((1 - share) * rest, MIN_REL_NOISE ** 2))
                 total, n = self._floor.get(tid, (0.0, 0))
-                self._floor[tid] = (total + floor, n + 1)
+                self._floor[tid] = (total + sys2, n + 1)
+                self._correlated[tid] = share * rest
             elif s is not None:
                 s = kf_predict(s, t, self.accel_sd)
             if s is not None:
