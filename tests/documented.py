@@ -18,9 +18,14 @@ def astronaut_depth_m(hfov_deg: float) -> float:
     return ASTRONAUT_DEPTH_M * math.tan(math.radians(ASTRONAUT_HFOV_DEG / 2)) / math.tan(math.radians(hfov_deg / 2))
 
 
-# README "Social scene" / docs/scene.md: F-formation F1 at T = 2/3, one parameter setting for all
-# sequences: (GCFF, the 0.9 m distance-only baseline); the README gives no baseline for Synth.
-GROUPS_F1 = {"CoffeeBreak/Seq1": (0.813, 0.425), "CoffeeBreak/Seq2": (0.904, 0.863), "Synth": (0.854, None)}
+# README "Conversational groups" / docs/scene.md: F-formation F1 at T = 2/3 (benchmarks/groups.py).
+# GROUPS_F1: the old single GCFF setting (the "floor": stride 0.6 m, MDL 0.6 m^2) and the 0.9 m
+# distance-only baseline. GROUPS_DEFAULT_F1: the scene-adaptive default detector frame by frame
+# (`egodist scene`) and with the temporal state (`run --scene`, frames 1 s apart).
+GROUPS_F1 = {"CoffeeBreak/Seq1": (0.813, 0.425), "CoffeeBreak/Seq2": (0.904, 0.863), "GDet/S1": (0.827, 0.604),
+             "GDet/S2": (0.865, 0.702), "Synth": (0.854, None)}
+GROUPS_DEFAULT_F1 = {"CoffeeBreak/Seq1": (0.796, 0.876), "CoffeeBreak/Seq2": (0.935, 0.950),
+                     "GDet/S1": (0.838, 0.894), "GDet/S2": (0.862, 0.938)}
 
 # docs/calibration.md "Trying it on synthetic data" (the README's calibration line quotes it):
 # corridor(2120, px_sd=5.0, seed=1) fits k = 102.81 (SE 0.27), r_s = -0.9264; laboratory(seed=3)

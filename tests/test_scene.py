@@ -237,3 +237,19 @@ def test_back_view_with_swapped_left_right_labels_is_still_a_back():
     res = ImageResult("s", W, H, people_from_poses([pose], CAM))
     p = build_scene(res, CAM, camera_height_m=1.2).people[0]
     assert p.view == "back" and ang_err(p.body_yaw_deg, 0.0) <= 40
+
+
+def test_birdseye_legend_zones_and_group_ids():
+    from egodist.output.birdseye import plot_scene
+
+    _, scene = scene_of([(3.0, -0.6, math.pi / 2), (3.0, 0.6, -math.pi / 2), (5.0, 2.0, 0.0)])
+    (g,) = scene.groups
+    assert g.group_id == 0 and scene.to_dict()["groups"][0]["group_id"] == 0
+    assert [p["group_id"] for p in scene.to_dict()["people"]] == [0, 0, None]
+    ax = plot_scene(scene).axes[0]
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    for what in ("person", "orientation", "o-space", "centre", "join spot", "field of view", "Hall"):
+        assert any(what in t for t in legend), (what, legend)
+    texts = {t.get_text() for t in ax.texts}
+    assert f"G{g.group_id}" in texts  # the JSON's group_id, written at the centre
+    assert {"intimate", "personal", "social"} <= texts

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from documented import GROUPS_F1
+from documented import GROUPS_DEFAULT_F1, GROUPS_F1
 from egodist.eval.fformation import DatasetError, read_annotations, sequence_dirs
 from egodist.eval.group_metrics import Counts, match_frame
 from egodist.scene.groups import (
@@ -159,7 +159,8 @@ def test_gcff_reproduces_the_documented_f1(seq):
     g, b = Counts(), Counts()
     for f in frames:
         xy = f.xy / 100
-        g.add(match_frame([tuple(f.ids[m].tolist()) for m in gcff(xy, f.theta).members], f.groups, 2 / 3))
+        members = gcff(xy, f.theta, stride=0.6, mdl=0.6).members  # the old single setting (the floor)
+        g.add(match_frame([tuple(f.ids[m].tolist()) for m in members], f.groups, 2 / 3))
         b.add(match_frame([tuple(f.ids[m].tolist()) for m in distance_groups(xy, 0.9).members], f.groups, 2 / 3))
     gcff_f1, baseline_f1 = GROUPS_F1[seq]
     # The README rounds to 3 digits; +-0.01 is about one group in a sequence.
@@ -167,3 +168,24 @@ def test_gcff_reproduces_the_documented_f1(seq):
     if baseline_f1 is not None:
         assert b.f1 == pytest.approx(baseline_f1, abs=0.01), (seq, b.f1)
     assert g.f1 > b.f1
+
+
+@needs_data
+@pytest.mark.parametrize("seq", sorted(GROUPS_DEFAULT_F1))
+def test_default_detector_and_temporal_state_reproduce_the_documented_f1(seq):
+    # The scene-adaptive detector over the sequence in order (its spacing estimate pools the frames
+    # seen so far), then the temporal state with annotated frames 1 s apart, as benchmarks/groups.py.
+    from egodist.scene.groups import GroupDetector
+    from egodist.scene.temporal import GroupTracker
+
+    frames = read_annotations(FFORMATION / seq)
+    det, tr = GroupDetector(), GroupTracker()
+    per_frame, tracked = Counts(), Counts()
+    for k, f in enumerate(frames):
+        found = [tuple(f.ids[m].tolist()) for m in det(f.xy / 100, f.theta).members]
+        per_frame.add(match_frame(found, f.groups, 2 / 3))
+        tracked.add(match_frame(list(tr.update(float(k), f.ids.tolist(), found).values()), f.groups, 2 / 3))
+    doc_frame, doc_tracked = GROUPS_DEFAULT_F1[seq]
+    assert per_frame.f1 == pytest.approx(doc_frame, abs=0.01), (seq, per_frame.f1)
+    assert tracked.f1 == pytest.approx(doc_tracked, abs=0.01), (seq, tracked.f1)
+    assert tracked.f1 >= 0.85  # the goal, met on every real sequence with the temporal state

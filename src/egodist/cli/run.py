@@ -292,8 +292,10 @@ class _Outputs:
 
     def sink(self, estimator):
         from egodist.output.video import draw_frame
+        from egodist.scene import SceneGroups
 
         args = self.args
+        groups = SceneGroups()  # the stream's groups: held over frames, stable group ids
 
         def write(fr) -> bool:
             scene = None
@@ -301,7 +303,7 @@ class _Outputs:
                 res = fr.result
                 cam = res.camera if res.camera is not None else estimator.camera_for(res.width, res.height, res.path)
                 scene = fr.scene(cam, camera_height_m=args.camera_height, pitch_deg=args.pitch,
-                                 min_score=args.min_score)
+                                 min_score=args.min_score, groups=groups)
                 if args.scene:
                     fr.result.extra["scene"] = scene.to_dict()
             rec = fr.record()

@@ -11,7 +11,7 @@ Counts are pooled over all frames: precision = sum TP / sum detected, recall = s
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 
@@ -57,3 +57,32 @@ def match_frame(detected: Iterable[Iterable], truth: Iterable[Iterable], thresho
                 tp += 1
                 break
     return Counts(tp, len(det) - tp, len(gt) - tp)
+
+
+def flicker(present: Sequence[Iterable[int]], groups: Sequence[Iterable[Iterable[int]]],
+            frame_interval_s: float = 1.0) -> dict:
+    """Group-membership changes over a sequence of frames: a change is a person, seen in two
+    consecutive frames, whose set of co-members (people in their group of two or more; empty when
+    alone), among the people seen in both frames, differs between them (a co-member out of view
+    for a frame is no change). ``present[k]``: ids seen in frame k; ``groups[k]``: its groups.
+    Returns changes, person_frames (pairs of consecutive frames a person is in), per_person_frame
+    and per_person_minute (frames ``frame_interval_s`` apart)."""
+    prev: dict[int, frozenset] | None = None
+    changes = pairs = 0
+    for ids, gs in zip(present, groups, strict=True):
+        cur: dict[int, frozenset] = {int(p): frozenset() for p in ids}
+        for g in gs:
+            s = frozenset(int(p) for p in g)
+            if len(s) < 2:
+                continue
+            for p in s:
+                if p in cur:
+                    cur[p] = s - {p}
+        if prev is not None:
+            both = {p for p in cur if p in prev}
+            pairs += len(both)
+            changes += sum(1 for p in both if cur[p] & both != prev[p] & both)
+        prev = cur
+    rate = changes / pairs if pairs else 0.0
+    return {"changes": changes, "person_frames": pairs, "per_person_frame": rate,
+            "per_person_minute": rate * 60.0 / frame_interval_s}

@@ -5,14 +5,17 @@
     result.extra["scene"] = scene.to_dict()
 
 Lower level, on arrays (positions N x 2 metres, orientations N radians, 0 along +x):
-``egodist.scene.groups.gcff``, ``detect_groups``, ``distance_groups``, ``join_spot``.
+``egodist.scene.groups.GroupDetector`` (the scene-adaptive default), ``gcff``, ``detect_groups``,
+``distance_groups``, ``join_spot``; over frames ``egodist.scene.temporal.GroupTracker``.
 """
 
-from egodist.scene.build import Scene, SceneGroup, ScenePair, ScenePerson, build_scene, scene_from_people
-from egodist.scene.groups import GroupResult, detect_groups, distance_groups, gcff, join_spot
+from egodist.scene.build import Scene, SceneGroup, SceneGroups, ScenePair, ScenePerson, build_scene, scene_from_people
+from egodist.scene.groups import GroupDetector, GroupResult, detect_groups, distance_groups, gcff, join_spot
 from egodist.scene.proxemics import hall_zone
+from egodist.scene.temporal import GroupTracker, Hysteresis
 
 __all__ = [
-    "Scene", "SceneGroup", "ScenePair", "ScenePerson", "build_scene", "scene_from_people",
-    "GroupResult", "gcff", "detect_groups", "distance_groups", "join_spot", "hall_zone",
+    "Scene", "SceneGroup", "SceneGroups", "ScenePair", "ScenePerson", "build_scene", "scene_from_people",
+    "GroupDetector", "GroupResult", "GroupTracker", "Hysteresis", "gcff", "detect_groups", "distance_groups",
+    "join_spot", "hall_zone",
 ]

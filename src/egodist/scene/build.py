@@ -23,6 +23,7 @@ from egodist.profile import CameraSpec, resolve_camera
 from egodist.results import ImageResult, PersonDistance, rounded
 from egodist.scene.orientation import estimate_orientation
 from egodist.scene.proxemics import hall_zone, pairwise_distances
+from egodist.scene.temporal import GroupTracker, Hysteresis
 
 SCHEMA = "egodist.scene/1"
 
@@ -45,7 +46,9 @@ class ScenePerson:
     head_yaw_deg: float | None = None
     head_confidence: float | None = None
     head_sd_deg: float | None = None
+    position_sd: tuple[float, float] | None = None  # floor SD along the viewing ray, across it (m)
     group: int = -1
+    group_id: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -56,7 +59,9 @@ class ScenePerson:
             "body_sd_deg": _r(self.body_sd_deg, 1),
             "view": self.view, "head_yaw_deg": _r(self.head_yaw_deg, 1),
             "head_confidence": _r(self.head_confidence, 3), "head_sd_deg": _r(self.head_sd_deg, 1),
-            "group": self.group,
+            "position_sd_m": None if self.position_sd is None else
+            {"along_ray": _r(self.position_sd[0], 3), "across_ray": _r(self.position_sd[1], 3)},
+            "group": self.group, "group_id": self.group_id,
         }
 
 
@@ -81,9 +86,11 @@ class SceneGroup:
     radius_m: float
     join_spot: tuple[float, float] | None = None
     join_gap_deg: float | None = None
+    group_id: int | None = None  # stable across frames in `run --scene` (GroupTracker); = index for one image
 
     def to_dict(self) -> dict[str, Any]:
-        return {"index": self.index, "members": self.members, "centre_m": _r(self.centre, 3),
+        return {"index": self.index, "group_id": self.group_id, "members": self.members,
+                "centre_m": _r(self.centre, 3),
                 "radius_m": _r(self.radius_m, 3), "join_spot_m": _r(self.join_spot, 3),
                 "join_gap_deg": _r(self.join_gap_deg, 1)}
 
@@ -119,6 +126,21 @@ class Scene:
         return next(p for p in self.people if p.id == pid)
 
 
+# Across the viewing ray a torso point is placed to about this many pixels (its bearing error).
+TORSO_PX_SD = 3.0
+
+
+class SceneGroups:
+    """The group detector's state over a stream: the scene-adaptive GCFF (its spacing estimate
+    pools the recent frames) and, with ``tracked``, the temporal state giving stable group ids
+    (egodist.scene.temporal). One per stream (``run --scene``); a fresh untracked one per image."""
+
+    def __init__(self, tracked: bool = True, params: G.AdaptiveParams | None = None,
+                 hysteresis: Hysteresis | None = None):
+        self.detector = G.GroupDetector(params)
+        self.tracker = GroupTracker(hysteresis) if tracked else None
+
+
 def scene_from_people(
     people: list[PersonDistance],
     camera: CameraModel,
@@ -127,21 +149,28 @@ def scene_from_people(
     pitch_deg: float = 0.0,
     ids: list[int] | None = None,
     min_score: float = 0.2,
-    stride: float = G.DEFAULT_STRIDE,
-    mdl: float = G.DEFAULT_MDL,
+    stride: float | None = None,
+    mdl: float | None = None,
     min_orientation_sd_deg: float = 10.0,
+    groups: SceneGroups | None = None,
+    timestamp_s: float = 0.0,
 ) -> Scene:
     """The per-frame entry point (streaming calls this with track ids): people of one frame,
-    measured with ``camera`` (already at the frame's resolution, with intrinsics)."""
+    measured with ``camera`` (already at the frame's resolution, with intrinsics).
+
+    Groups: the scene-adaptive detector of ``groups`` (a stream's ``SceneGroups``, its tracker fed
+    with ``timestamp_s`` and the ids; None: a fresh untracked one, this frame alone). ``stride`` and
+    ``mdl`` (metres, m^2) fix GCFF's parameters instead, as before the adaptive detector."""
     if not camera.has_intrinsics:
         raise ValueError(f"camera '{camera.name}' has no intrinsics: positions need fx, fy, cx, cy "
                          "(give --fx or --hfov)")
     if ids is not None and len(ids) != len(people):
         raise ValueError(f"{len(ids)} ids for {len(people)} people")
+    state = groups if groups is not None else SceneGroups(tracked=False)
     scene = Scene(camera_height_m=camera_height_m, pitch_deg=float(pitch_deg),
-                  params={"stride_m": stride, "mdl_m2": mdl, "proposal_sd_m": G.DEFAULT_PROPOSAL_SD,
-                          "groups": "GCFF (Setti et al. 2015), alpha-expansion with label costs, "
-                                    "angular cost weighted by each person's orientation SD"})
+                  params={"groups": "GCFF (Setti et al. 2015), alpha-expansion with label costs, stride and MDL "
+                                    "following the scene's spacing, costs weighted by each person's orientation "
+                                    "and position SDs" + ("; groups tracked over frames" if state.tracker else "")})
     if camera.image_size and camera.fx is not None:
         scene.hfov_deg = math.degrees(2 * math.atan2(camera.image_size[0] / 2, camera.fx))
     for k, p in enumerate(people):
@@ -157,6 +186,7 @@ def scene_from_people(
         bearing = math.atan2(fl[1], fl[0])
         sp = ScenePerson(p.index, int(pid), tuple(pc.tolist()), tuple(fl.tolist()), dist,
                          math.degrees(bearing), hall_zone(dist))
+        sp.position_sd = _position_sd(p, dist, camera)
         if p.pose is not None:
             body, head = estimate_orientation(undistort_pose(p.pose, camera), camera, dist_cam, bearing,
                                               pitch_deg=pitch_deg, min_score=min_score)
@@ -190,15 +220,52 @@ def scene_from_people(
         yaw.append(y)
         sd.append(max(s or 0.0, min_orientation_sd_deg))
     if len(oriented) >= 2:
-        res = G.gcff(xy[oriented], np.radians(yaw), stride=stride, mdl=mdl, orientation_sd=np.radians(sd))
-        for g, (idx, c, r) in enumerate(zip(res.members, res.centres, res.radii, strict=True)):
-            members = [scene.people[oriented[i]] for i in idx]
-            for m in members:
-                m.group = g
-            spot, gap = G.join_spot(xy[[oriented[i] for i in idx]], c, r)
-            scene.groups.append(SceneGroup(g, [m.id for m in members], (float(c[0]), float(c[1])), float(r),
-                                           (float(spot[0]), float(spot[1])), math.degrees(gap)))
+        oxy = xy[oriented]
+        th = np.radians(yaw)
+        psd = np.array([scene.people[i].position_sd or (0.0, 0.0) for i in oriented])
+        cov = G.ray_covariance(oxy, (0.0, 0.0), psd[:, 0], psd[:, 1])
+        if stride is not None or mdl is not None:
+            st = G.DEFAULT_STRIDE if stride is None else stride
+            res = G.gcff(oxy, th, stride=st, mdl=G.DEFAULT_MDL if mdl is None else mdl,
+                         orientation_sd=np.radians(sd), position_cov=cov)
+            scene.params.update({"stride_m": st, "mdl_m2": G.DEFAULT_MDL if mdl is None else mdl})
+        else:
+            res = state.detector(oxy, th, orientation_sd=np.radians(sd), position_cov=cov)
+            last = state.detector.last
+            st = last["stride"]
+            scene.params.update({"scale_m": _r(last["scale_m"]), "facing_share": _r(last["facing_share"]),
+                                 "stride_m": _r(st), "mdl_m2": _r(last["mdl"]),
+                                 "proposal_sd_m": _r(last["proposal_sd"])})
+        ids_o = [scene.people[i].id for i in oriented]
+        found = [[ids_o[i] for i in idx] for idx in res.members]
+        if state.tracker is not None:
+            tracked = state.tracker.update(timestamp_s, ids_o, found)
+        else:
+            tracked = dict(enumerate(found))
+        where = {pid: k for k, pid in enumerate(ids_o)}
+        for g, (gid, members) in enumerate(tracked.items()):
+            idx = [where[pid] for pid in members]
+            c, r = G.group_geometry(oxy[idx], th[idx], st)  # plain mean: unbiased for a symmetric group
+            for i in idx:
+                scene.people[oriented[i]].group = g
+                scene.people[oriented[i]].group_id = gid
+            spot, gap = G.join_spot(oxy[idx], c, r)
+            scene.groups.append(SceneGroup(g, list(members), (float(c[0]), float(c[1])), r,
+                                           (float(spot[0]), float(spot[1])), math.degrees(gap), group_id=gid))
     return scene
+
+
+def _position_sd(p: PersonDistance, floor_dist: float, camera: CameraModel) -> tuple[float, float]:
+    """A person's floor position SD along the viewing ray (the depth interval's, scaled from depth
+    to floor distance) and across it (the torso point's bearing error, TORSO_PX_SD pixels)."""
+    depth = p.depth_m or 0.0
+    if p.interval68_m is not None:
+        sd_depth = (p.interval68_m[1] - p.interval68_m[0]) / 2
+    else:
+        sd_depth = p.depth_sd_m or 0.0
+    along = sd_depth * floor_dist / depth if depth > 0 else 0.0
+    across = TORSO_PX_SD / camera.fx * floor_dist if camera.fx else 0.0
+    return float(along), float(across)
 
 
 def build_scene(

@@ -82,15 +82,67 @@ def orientation_weight(stride: float, orientation_sd, proposal_sd: float = DEFAU
 
 
 def unary_cost(xy: np.ndarray, theta: np.ndarray, centres: np.ndarray, stride: float,
-               weight=1.0) -> np.ndarray:
-    """(N, K) cost of person i belonging to the o-space centred at c_k: (r - D)^2 +
-    w_i 2 D r (1 - cos delta) (module doc). ``weight`` w: scalar or (N,); 1 = GCFF exactly."""
+               weight=1.0, position_cov: np.ndarray | None = None, proposal_sd: float = DEFAULT_PROPOSAL_SD,
+               orientation_var=None) -> np.ndarray:
+    """(N, K) cost of person i belonging to the o-space centred at c_k: w_r,ik (r - D)^2 +
+    w_a,ik 2 D r (1 - cos delta) (module doc). ``weight`` w: scalar or (N,); 1 = GCFF exactly.
+
+    ``position_cov`` (N, 2, 2): the person's position error moves r by its component along the
+    direction i -> c, and the angular part by its component across it, so each part is weighted
+    by s_p^2 / (s_p^2 + that variance [+ (D s_theta)^2 for the angular part, from
+    ``orientation_var`` = (D s_theta)^2 per person, which ``weight`` already holds when
+    position_cov is None]). A person uncertain along their viewing ray is then judged leniently
+    for o-spaces along the ray, strictly for those across it. None or zeros: the cost above."""
     d = centres[None, :, :] - xy[:, None, :]
     r = np.hypot(d[..., 0], d[..., 1])
     cos_delta = np.where(r > 1e-12, (d[..., 0] * np.cos(theta)[:, None] + d[..., 1] * np.sin(theta)[:, None])
                          / np.maximum(r, 1e-12), 1.0)
-    w = np.broadcast_to(np.asarray(weight, dtype=float), (len(xy),))[:, None]
-    return (r - stride) ** 2 + w * 2 * stride * r * (1 - cos_delta)
+    angular = 2 * stride * r * (1 - cos_delta)
+    if position_cov is None:
+        w = np.broadcast_to(np.asarray(weight, dtype=float), (len(xy),))[:, None]
+        return (r - stride) ** 2 + w * angular
+    cov = np.asarray(position_cov, dtype=float).reshape(-1, 2, 2)
+    sp2 = proposal_sd**2
+    u = d / np.maximum(r, 1e-12)[..., None]  # i -> c
+    v = np.stack([-u[..., 1], u[..., 0]], axis=-1)
+    # Capped at s_p^2 (the discount floors at 1/2): however uncertain, a person is not free to join
+    # any o-space along their ray (on CoffeeBreak an uncapped discount merged strangers; docs/scene.md).
+    var_r = np.minimum(np.einsum("ikd,ide,ike->ik", u, cov, u), sp2)
+    var_t = np.minimum(np.einsum("ikd,ide,ike->ik", v, cov, v), sp2)
+    ov = np.zeros(len(xy)) if orientation_var is None else np.broadcast_to(
+        np.asarray(orientation_var, dtype=float), (len(xy),))
+    return sp2 / (sp2 + var_r) * (r - stride) ** 2 + sp2 / (sp2 + ov[:, None] + var_t) * angular
+
+
+def position_precision(position_cov: np.ndarray, proposal_sd: float) -> np.ndarray:
+    """(N, 2, 2) A_i = s_p^2 (s_p^2 I + C_i)^-1 for position covariances C_i: how much person i's
+    proposal counts in the centre of their o-space, per direction (A = I when C = 0)."""
+    c = np.asarray(position_cov, dtype=float).reshape(-1, 2, 2)
+    return proposal_sd**2 * np.linalg.inv(proposal_sd**2 * np.eye(2)[None] + c)
+
+
+def ray_covariance(xy: np.ndarray, camera_xy, along_sd, across_sd) -> np.ndarray:
+    """(N, 2, 2) position covariance of people seen from ``camera_xy``: SD ``along_sd`` along the
+    viewing ray (a monocular range error), ``across_sd`` across it (bearing; small). Scalars or (N,)."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    ray = xy - np.asarray(camera_xy, dtype=float).reshape(1, 2)
+    ray = ray / np.maximum(np.hypot(ray[:, 0], ray[:, 1]), 1e-9)[:, None]
+    across = np.stack([-ray[:, 1], ray[:, 0]], axis=1)
+    a = np.broadcast_to(np.asarray(along_sd, dtype=float), (len(xy),))
+    c = np.broadcast_to(np.asarray(across_sd, dtype=float), (len(xy),))
+    return ((a**2)[:, None, None] * ray[:, :, None] * ray[:, None, :]
+            + (c**2)[:, None, None] * across[:, :, None] * across[:, None, :])
+
+
+def weighted_centres(mu: np.ndarray, precision: np.ndarray, labels: np.ndarray, used: np.ndarray) -> np.ndarray:
+    """Each label's o-space centre: the precision-weighted mean of its members' proposals, so an
+    uncertain person's vote counts less (along the direction it is uncertain in)."""
+    out = np.empty((len(used), 2))
+    for k, u in enumerate(used):
+        m = labels == u
+        a = precision[m].sum(axis=0)
+        out[k] = np.linalg.solve(a, np.einsum("ide,ie->d", precision[m], mu[m]))
+    return out
 
 
 def visibility_cost(xy: np.ndarray, centres: np.ndarray, body_radius: float, cost: float) -> np.ndarray:
@@ -117,26 +169,24 @@ def _expand(unary: np.ndarray, mdl: float, labels: np.ndarray, alpha: int) -> tu
     """The optimal alpha-expansion move (everyone keeps their label or takes ``alpha``) for
     E = sum_i unary[i, l_i] + mdl * |used labels|. Without pairwise terms it decomposes over the
     current labels: each label either sends its members with a gain to alpha, or all of them
-    (which also saves its label cost). Returns (labels, energy change)."""
-    delta = unary[:, alpha] - unary[np.arange(len(labels)), labels]
-    move = np.zeros(len(labels), dtype=bool)
-    change = 0.0
-    for lab in np.unique(labels):
-        if lab == alpha:
-            continue
-        idx = np.flatnonzero(labels == lab)
-        d = delta[idx]
-        neg = d < 0
-        partial = d[neg].sum() - (mdl if neg.all() else 0.0)
-        whole = d.sum() - mdl
-        if min(partial, whole) < 0:
-            if whole <= partial:
-                move[idx] = True
-                change += whole
-            else:
-                move[idx[neg]] = True
-                change += partial
-    if move.any() and not (labels == alpha).any():
+    (which also saves its label cost). Returns (labels, energy change). Vectorised over labels."""
+    n, k = unary.shape
+    delta = unary[:, alpha] - unary[np.arange(n), labels]
+    neg = delta < 0
+    cnt = np.bincount(labels, minlength=k)
+    cnt_neg = np.bincount(labels, weights=neg, minlength=k)
+    whole = np.bincount(labels, weights=delta, minlength=k) - mdl
+    partial = np.bincount(labels, weights=np.where(neg, delta, 0.0), minlength=k) - np.where(
+        (cnt_neg == cnt) & (cnt > 0), mdl, 0.0)
+    best = np.minimum(partial, whole)
+    active = (cnt > 0) & (best < 0)
+    active[alpha] = False
+    if not active.any():
+        return labels, 0.0
+    take_all = whole <= partial
+    move = active[labels] & (take_all[labels] | neg)
+    change = float(best[active].sum())
+    if move.any() and cnt[alpha] == 0:
         change += mdl
     if change < -1e-12:
         out = labels.copy()
@@ -180,12 +230,17 @@ def gcff(
     visibility: float = DEFAULT_VISIBILITY_COST,
     orientation_sd=DEFAULT_ORIENTATION_SD,
     proposal_sd: float = DEFAULT_PROPOSAL_SD,
+    position_cov: np.ndarray | None = None,
     max_iter: int = 10,
 ) -> GroupResult:
     """GCFF on one frame: positions (N, 2) and orientations (N,) radians, 0 along +x.
 
     Lengths in the same unit as ``xy`` (``mdl`` in that unit squared). ``orientation_sd``:
-    radians, scalar or (N,) (0 = exact: GCFF's own cost). See the module doc."""
+    radians, scalar or (N,) (0 = exact: GCFF's own cost). ``position_cov`` (N, 2, 2), e.g. from
+    ``ray_covariance``: each cost part is weighted by the position variance along / across the
+    direction to the centre (``unary_cost``), and centres are precision-weighted means of the
+    proposals (``position_precision``: an uncertain person's vote counts less along the
+    direction it is uncertain in). None or zeros: GCFF with the angular weight, plain means. See the module doc."""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
     theta = np.asarray(theta, dtype=float).reshape(-1)
     n = len(xy)
@@ -195,15 +250,21 @@ def gcff(
         return GroupResult(np.zeros(0, int), np.zeros((0, 2)), np.zeros(0), [])
     mu = proposals(xy, theta, stride)
     w = orientation_weight(stride, orientation_sd, proposal_sd)
+    prec = None if position_cov is None else position_precision(position_cov, proposal_sd)
+    ovar = (stride * np.broadcast_to(np.asarray(orientation_sd, dtype=float), (n,))) ** 2
+
+    def centres_of(labels: np.ndarray, used: np.ndarray) -> np.ndarray:
+        if prec is None:
+            return np.array([mu[labels == u].mean(axis=0) for u in used])
+        return weighted_centres(mu, prec, labels, used)
+
     labels = np.arange(n)
-    centres = mu.copy()
     for _ in range(max_iter):
         # Candidates: current centres of used labels, then every individual proposal.
         used = np.unique(labels)
-        group_c = np.array([mu[labels == u].mean(axis=0) for u in used])
-        cand = np.vstack([group_c, mu])
+        cand = np.vstack([centres_of(labels, used), mu])
         init = np.searchsorted(used, labels)
-        unary = unary_cost(xy, theta, cand, stride, w)
+        unary = unary_cost(xy, theta, cand, stride, w, position_cov, proposal_sd, ovar)
         if visibility:
             unary += visibility_cost(xy, cand, body_radius, visibility)
         new = _assign(unary, mdl, init)
@@ -213,9 +274,7 @@ def gcff(
             labels = new
             break
         labels = new
-    used = np.unique(labels)
-    centres = np.array([mu[labels == u].mean(axis=0) for u in used])
-    return _result(xy, labels, centres)
+    return _result(xy, labels, centres_of(labels, np.unique(labels)))
 
 
 def _canon(labels: np.ndarray) -> tuple:
@@ -308,3 +367,134 @@ def join_spot(
     b = int(np.argmax(score))
     m = mids[b]
     return centre + radius * np.array([math.cos(m), math.sin(m)]), float(gaps[b])
+
+
+# --- Scene-adaptive parameters --------------------------------------------------------------
+# GCFF's stride and MDL are lengths (and a squared length) of the scene's own spacing: the original
+# evaluation tuned them per sequence. Here they follow the spacing the scene shows: the distance
+# between mutually facing nearest neighbours, pooled over the recent frames.
+SCALE_PRIOR_M = 1.0  # a facing pair's spacing before anything is seen (Hall's personal zone, far phase)
+SCALE_PRIOR_WEIGHT = 5.0  # the prior counts as this many observed pairs
+SCALE_WINDOW = 200  # pairs pooled (the last tens of frames of a busy scene)
+FACING_MIN_COS = 0.0  # each faces the other within +-90 degrees
+MIN_PAIR_M = 0.05  # closer than this is one person seen twice (a tracker's duplicate), not a pair
+# Share of people in such pairs: how much orientations tell about groups here. Where people stand
+# together without facing each other (at a machine, side by side) it is low and grouping must lean
+# on proximity, so the MDL grows (AdaptiveParams.facing_exponent).
+FACING_SHARE_PRIOR = 0.5
+FACING_SHARE_PRIOR_WEIGHT = 20.0  # people
+FACING_SHARE_WINDOW = 30  # frames
+
+
+def facing_pair_distances(xy: np.ndarray, theta: np.ndarray, min_cos: float = FACING_MIN_COS) -> np.ndarray:
+    """Distances of the mutually facing nearest-neighbour pairs of one frame: i and j each face
+    the other (cos of the angle between facing and the direction to the other > ``min_cos``) and
+    each is the other's nearest such person. The spacing conversational partners keep here."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    theta = np.asarray(theta, dtype=float).reshape(-1)
+    if len(xy) < 2:
+        return np.zeros(0)
+    d = xy[None, :, :] - xy[:, None, :]
+    r = np.hypot(d[..., 0], d[..., 1])
+    np.fill_diagonal(r, np.inf)
+    u = d / np.maximum(r, 1e-12)[..., None]
+    faces = np.cos(theta)[:, None] * u[..., 0] + np.sin(theta)[:, None] * u[..., 1]  # i faces j
+    rr = np.where((faces > min_cos) & (faces.T > min_cos) & (r >= MIN_PAIR_M), r, np.inf)
+    nn = rr.argmin(axis=1)
+    i = np.arange(len(xy))
+    ok = np.isfinite(rr[i, nn]) & (nn[nn] == i) & (i < nn)
+    return rr[i[ok], nn[ok]]
+
+
+class SceneScale:
+    """The scene's spacing (metres) over recent frames: the median of the last ``window`` facing-pair
+    distances, shrunk in log space towards ``prior_m`` with the weight of ``prior_weight`` pairs,
+    so one frame with a single pair cannot swing it; and ``facing_share``, the share of people in
+    such pairs over the last ``share_window`` frames (shrunk towards ``FACING_SHARE_PRIOR``)."""
+
+    def __init__(self, prior_m: float = SCALE_PRIOR_M, prior_weight: float = SCALE_PRIOR_WEIGHT,
+                 window: int = SCALE_WINDOW, min_cos: float = FACING_MIN_COS,
+                 share_window: int = FACING_SHARE_WINDOW):
+        from collections import deque
+
+        self.prior_m, self.prior_weight, self.min_cos = prior_m, prior_weight, min_cos
+        self.pairs: deque[float] = deque(maxlen=window)
+        self.shares: deque[tuple[int, int]] = deque(maxlen=share_window)
+
+    def update(self, xy: np.ndarray, theta: np.ndarray) -> float:
+        d = facing_pair_distances(xy, theta, self.min_cos)
+        self.pairs.extend(d.tolist())
+        n = len(np.asarray(xy).reshape(-1, 2))
+        if n >= 2:
+            self.shares.append((2 * len(d), n))
+        return self.value
+
+    @property
+    def facing_share(self) -> float:
+        paired = sum(a for a, _ in self.shares)
+        people = sum(b for _, b in self.shares)
+        k = FACING_SHARE_PRIOR_WEIGHT
+        return (k * FACING_SHARE_PRIOR + paired) / (k + people)
+
+    @property
+    def value(self) -> float:
+        n = len(self.pairs)
+        if n == 0:
+            return self.prior_m
+        med = float(np.median(np.fromiter(self.pairs, float)))
+        k = self.prior_weight
+        return float(math.exp((k * math.log(self.prior_m) + n * math.log(max(med, 1e-3))) / (k + n)))
+
+
+@dataclass(frozen=True)
+class AdaptiveParams:
+    """GCFF parameters relative to the scene's spacing s (``SceneScale``): stride = stride_per_scale s,
+    MDL = mdl_per_scale2 s^2, proposal SD = proposal_sd_per_scale s (lengths follow the scene),
+    body radius fixed (bodies do not). Chosen by leave-one-sequence-out (docs/scene.md)."""
+
+    stride_per_scale: float = 0.6
+    mdl_per_scale2: float = 0.45
+    proposal_sd_per_scale: float = 0.16
+    facing_exponent: float = 3.0
+    body_radius_m: float = DEFAULT_BODY_RADIUS
+    orientation_sd: float = DEFAULT_ORIENTATION_SD
+
+    def at(self, scale: float, facing_share: float = FACING_SHARE_PRIOR) -> dict:
+        """gcff keyword arguments at spacing ``scale`` (m) and facing share: MDL *
+        (FACING_SHARE_PRIOR / share) ** facing_exponent."""
+        f = (FACING_SHARE_PRIOR / max(facing_share, 0.05)) ** self.facing_exponent
+        return {"stride": self.stride_per_scale * scale, "mdl": self.mdl_per_scale2 * scale**2 * f,
+                "proposal_sd": self.proposal_sd_per_scale * scale, "body_radius": self.body_radius_m}
+
+
+class GroupDetector:
+    """The default group detector: GCFF with parameters that follow the scene's spacing, estimated
+    over the frames it has seen (one instance per stream; a fresh one for a single image, which
+    then uses that image's pairs shrunk towards the prior)."""
+
+    def __init__(self, params: AdaptiveParams | None = None, scale: SceneScale | None = None):
+        self.params = params or AdaptiveParams()
+        self.scale = scale or SceneScale()
+        self.last: dict = {}  # the parameters of the latest call (scale_m, facing_share, gcff's)
+
+    def __call__(self, xy: np.ndarray, theta: np.ndarray, *, orientation_sd=None,
+                 position_cov: np.ndarray | None = None) -> GroupResult:
+        s = self.scale.update(xy, theta)
+        sd = self.params.orientation_sd if orientation_sd is None else orientation_sd
+        kw = self.params.at(s, self.scale.facing_share)
+        self.last = {"scale_m": s, "facing_share": self.scale.facing_share, **kw}
+        return gcff(xy, theta, orientation_sd=sd, position_cov=position_cov, **kw)
+
+
+def group_geometry(xy: np.ndarray, theta: np.ndarray, stride: float, position_cov: np.ndarray | None = None,
+                   proposal_sd: float = DEFAULT_PROPOSAL_SD) -> tuple[np.ndarray, float]:
+    """O-space centre (the members' proposals, precision-weighted when ``position_cov`` is given)
+    and radius (mean member distance to it) of one group's members."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    mu = proposals(xy, np.asarray(theta, dtype=float).reshape(-1), stride)
+    if position_cov is None:
+        c = mu.mean(axis=0)
+    else:
+        c = weighted_centres(mu, position_precision(position_cov, proposal_sd), np.zeros(len(xy), int),
+                             np.array([0]))[0]
+    return c, float(np.linalg.norm(xy - c, axis=1).mean())

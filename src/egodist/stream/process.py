@@ -72,15 +72,17 @@ class FrameResult:
         return out
 
     def scene(self, camera: CameraModel, *, camera_height_m: float | None = None, pitch_deg: float = 0.0,
-              min_score: float = 0.2):
+              min_score: float = 0.2, groups=None):
         """The frame's social scene from the smoothed distances, people named by track id (a person not
-        yet tracked, on their first frame, gets the negative id -1 - index)."""
+        yet tracked, on their first frame, gets the negative id -1 - index). ``groups``: the stream's
+        ``egodist.scene.SceneGroups`` (groups held over frames with stable ids); None: this frame alone."""
         from egodist.scene import scene_from_people
 
         ids = [tid if tid is not None else -1 - p.index
                for p, tid in zip(self.result.people, self.track_ids, strict=True)]
         return scene_from_people(self.display_people(), camera, camera_height_m=camera_height_m,
-                                 pitch_deg=pitch_deg, ids=ids, min_score=min_score)
+                                 pitch_deg=pitch_deg, ids=ids, min_score=min_score, groups=groups,
+                                 timestamp_s=self.frame.timestamp_s)
 
 
 class StreamProcessor:
