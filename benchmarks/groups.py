@@ -164,7 +164,11 @@ def ten_people_ms(repeats: int = 200) -> dict[str, float]:
     for k, res in enumerate(results):
         tr.update(k / 30, range(10), res.members)
     t2 = time.perf_counter()
-    return {"detector_ms": 1000 * (t1 - t0) / repeats, "tracker_ms": 1000 * (t2 - t1) / repeats}
+    for xy, th in frames:
+        G.gcff(xy, th, **FLOOR)
+    t3 = time.perf_counter()
+    return {"detector_ms": 1000 * (t1 - t0) / repeats, "tracker_ms": 1000 * (t2 - t1) / repeats,
+            "floor_ms": 1000 * (t3 - t2) / repeats}
 
 
 def video_flicker(n: int = 30, fps: float = 30.0) -> dict:
@@ -317,15 +321,19 @@ def main(argv=None) -> int:
     for name, frames in seqs.items():
         noise[name] = {}
         for s in NOISE_LEVELS:
-            f1 = {"floor": [], "ignores": [], "given": []}
+            f1: dict[str, list[float]] = {"floor": [], "ignores": [], "given": [], "ignores_tracked": [],
+                                          "given_tracked": []}
             reps = 1 if s == 0 else args.repeats
             for r in range(reps):
                 rng = np.random.default_rng([args.seed, r, int(round(s * 1000))])
                 pos = noisy_positions(frames, s, rng)
                 f1["floor"].append(count(frames, run_gcff(frames, pos, **FLOOR))[2 / 3].f1)
-                f1["ignores"].append(count(frames, run_adaptive(frames, G.AdaptiveParams(), pos))[2 / 3].f1)
-                covs = handed_noise(frames, pos, s)
-                f1["given"].append(count(frames, run_adaptive(frames, G.AdaptiveParams(), pos, covs))[2 / 3].f1)
+                ign = run_adaptive(frames, G.AdaptiveParams(), pos)
+                given = run_adaptive(frames, G.AdaptiveParams(), pos, handed_noise(frames, pos, s))
+                f1["ignores"].append(count(frames, ign)[2 / 3].f1)
+                f1["given"].append(count(frames, given)[2 / 3].f1)
+                f1["ignores_tracked"].append(count(frames, run_tracked(frames, ign, args.frame_interval_s))[2 / 3].f1)
+                f1["given_tracked"].append(count(frames, run_tracked(frames, given, args.frame_interval_s))[2 / 3].f1)
             noise[name][f"{s:.2f}"] = {**{f"{k}_f1_mean": float(np.mean(v)) for k, v in f1.items()},
                                        **{f"{k}_f1_sd": float(np.std(v)) for k, v in f1.items()},
                                        "repeats": reps}
@@ -368,7 +376,9 @@ def main(argv=None) -> int:
            "| sequence | detector | " + " | ".join(f"{int(s * 100)}%" for s in NOISE_LEVELS) + " |",
            "|" + "---|" * (2 + len(NOISE_LEVELS))]
     for name in seqs:
-        for key, label in (("given", "default, noise handed over"), ("ignores", "default, noise ignored"),
+        for key, label in (("given_tracked", "default + temporal state, noise handed over"),
+                           ("ignores_tracked", "default + temporal state, noise ignored"),
+                           ("given", "default, noise handed over"), ("ignores", "default, noise ignored"),
                            ("floor", "floor")):
             cells = " | ".join(f"{noise[name][f'{s:.2f}'][f'{key}_f1_mean']:.3f} ± "
                                f"{noise[name][f'{s:.2f}'][f'{key}_f1_sd']:.3f}" for s in NOISE_LEVELS)
@@ -382,7 +392,8 @@ def main(argv=None) -> int:
                f"the join delay, per person-minute: frame by frame {video['flicker_after_join']['default']:.1f}, "
                f"tracked {video['flicker_after_join']['tracked']:.1f}."]
     md += ["", f"Time per frame of 10 people: detector {timing['detector_ms']:.2f} ms, temporal state "
-           f"{timing['tracker_ms']:.3f} ms. Benchmark wall time {elapsed:.0f} s.", ""]
+           f"{timing['tracker_ms']:.3f} ms (floor GCFF, same frames: {timing['floor_ms']:.2f} ms). "
+           f"Benchmark wall time {elapsed:.0f} s.", ""]
     text = "\n".join(md)
     print(text)
     out = Path(args.out)

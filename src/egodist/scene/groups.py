@@ -29,9 +29,19 @@ Step 3 sweeps these moves over all candidates until none lowers E (a local minim
 to expansions, as in the paper). On 300 random 3-6 person scenes it reached the exhaustive
 minimum in 288 (docs/scene.md).
 
-Units: lengths in the unit of the positions (metres for every default here). ``detect_groups``
-can instead scale the parameters per frame by the median nearest-neighbour distance
-(``normalise_scale``); on CoffeeBreak it did not help (docs/scene.md), so it is off by default.
+Position uncertainty (``position_cov``, from ``ray_covariance``: a monocular robot knows a
+person's bearing well and their range poorly): o-space centres are precision-weighted means of the
+proposals, so a far, uncertain person's vote counts little along their ray, and each part of the
+cost is weighted by the position variance along / across the direction to the centre (capped at
+the proposal variance, so the lenience is at most 2x).
+
+Units: lengths in the unit of the positions (metres for every default here). ``gcff``'s defaults
+(stride 0.6 m, MDL 0.6 m^2) are the old single setting. The default detector, ``GroupDetector``,
+instead scales stride and MDL with the scene's own spacing (``SceneScale``: the distance between
+mutually facing nearest neighbours over recent frames) and its facing share; its ratios
+(``AdaptiveParams``) were chosen by leave-one-sequence-out over four real sequences (docs/scene.md).
+``detect_groups(normalise=True)`` (per-frame median nearest-neighbour scaling) is the older,
+weaker alternative, kept for comparison.
 """
 
 from __future__ import annotations
