@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from documented import GROUPS_DEFAULT_F1, GROUPS_F1
+from documented import GROUPS_DEFAULT_F1, GROUPS_F1, GROUPS_FLICKER
 from egodist.eval.fformation import DatasetError, read_annotations, sequence_dirs
 from egodist.eval.group_metrics import Counts, match_frame
 from egodist.scene.groups import (
@@ -175,17 +175,26 @@ def test_gcff_reproduces_the_documented_f1(seq):
 def test_default_detector_and_temporal_state_reproduce_the_documented_f1(seq):
     # The scene-adaptive detector over the sequence in order (its spacing estimate pools the frames
     # seen so far), then the temporal state with annotated frames 1 s apart, as benchmarks/groups.py.
+    from egodist.eval.group_metrics import flicker
     from egodist.scene.groups import GroupDetector
     from egodist.scene.temporal import GroupTracker
 
     frames = read_annotations(FFORMATION / seq)
     det, tr = GroupDetector(), GroupTracker()
     per_frame, tracked = Counts(), Counts()
+    found_all, held_all = [], []
     for k, f in enumerate(frames):
         found = [tuple(f.ids[m].tolist()) for m in det(f.xy / 100, f.theta).members]
+        held = list(tr.update(float(k), f.ids.tolist(), found).values())
         per_frame.add(match_frame(found, f.groups, 2 / 3))
-        tracked.add(match_frame(list(tr.update(float(k), f.ids.tolist(), found).values()), f.groups, 2 / 3))
+        tracked.add(match_frame(held, f.groups, 2 / 3))
+        found_all.append(found)
+        held_all.append(held)
     doc_frame, doc_tracked = GROUPS_DEFAULT_F1[seq]
     assert per_frame.f1 == pytest.approx(doc_frame, abs=0.01), (seq, per_frame.f1)
     assert tracked.f1 == pytest.approx(doc_tracked, abs=0.01), (seq, tracked.f1)
     assert tracked.f1 >= 0.85  # the goal, met on every real sequence with the temporal state
+    present = [f.ids.tolist() for f in frames]
+    rates = [flicker(present, g)["per_person_minute"] for g in ([f.groups for f in frames], found_all, held_all)]
+    assert rates == pytest.approx(list(GROUPS_FLICKER[seq]), abs=0.01), (seq, rates)
+    assert rates[2] < rates[1]  # the temporal state flickers less than the frame-by-frame detector
