@@ -126,8 +126,12 @@ def test_a_person_who_leaves_is_dropped_after_the_leave_delay():
     tr = GroupTracker(H)
     out = run(tr, frames, present)
     assert out[-1] == {gid: [1, 2]}
-    assert 3 in tr.groups[gid].members or True  # reported among the present only
-    assert tr.group_of(3) is None  # gone after missing_frames = 3
+    # Out of view, 3 stays a member (reported among the present only) until missing_frames = 3 pass.
+    tr = GroupTracker(H)
+    for k in range(len(frames)):
+        tr.update(float(k), present[k], frames[k])
+        # confirmed on frame 1 (join delay); gone on the 3rd frame unseen
+        assert (tr.group_of(3) == gid) == (1 <= k < 3 + H.missing_frames - 1), k
 
 
 def test_seconds_and_frames_both_hold():
