@@ -30,6 +30,7 @@ the section "with and without undistortion" gives both on the same poses for eve
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -107,19 +108,24 @@ def estimates(pose, cam):
     return out
 
 
-# Keypoint-noise scales the leave-one-dataset-out choice picks from (egodist.distance.fused.NOISE_SCALE).
-NOISE_SCALES = (0.75, 1.0, 1.25, 1.5, 2.0)
+# Keypoint-noise scales the leave-one-dataset-out choice picks from (egodist.distance.fused.NOISE_SCALE,
+# egodist.distance.paper.PAPER_NOISE_SCALE).
+NOISE_SCALES = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
 
 
 def scaled_fusions(pose, cam):
-    """The fused estimate of one pose at each candidate keypoint-noise scale (depth, 68%, 95%)."""
+    """Per method (fused, paper), the estimate of one pose at each candidate keypoint-noise scale."""
     from egodist.distance.fused import fuse
+    from egodist.distance.paper import paper_distance
     from egodist.distance.undistort import undistort_pose
 
-    out = {}
+    seen = undistort_pose(pose, cam)
+    out: dict = {"fused": {}, "paper": {}}
     for scale in NOISE_SCALES:
-        f, _ = fuse(undistort_pose(pose, cam), cam, noise_scale=scale)
-        out[str(scale)] = None if f is None else {"depth_m": f.depth_m, "i68": f.interval68, "i95": f.interval95}
+        f, _ = fuse(seen, cam, noise_scale=scale)
+        out["fused"][str(scale)] = None if f is None else {"i68": f.interval68, "i95": f.interval95}
+        p = paper_distance(seen, cam, noise_scale=scale)
+        out["paper"][str(scale)] = None if p.depth_m is None else {"i68": p.interval68_m, "i95": p.interval95_m}
     return out
 
 
@@ -131,12 +137,12 @@ def _coverage(people):
 def lodo_table(rows_by_config):
     """Leave one dataset out: the noise scale chosen on the other sets (68% and 95% coverage nearest
     nominal), and the held-out set's coverage with it, beside the default scale's."""
-    lines = ["| config | held-out set | n | scale chosen on the others | coverage68 | coverage95 | "
-             "coverage68 at 1.0 | coverage95 at 1.0 |", "|" + "---|" * 8]
-    for label, rows in rows_by_config.items():
+    lines = ["| config | method | held-out set | n | scale chosen on the others | coverage68 | coverage95 | "
+             "coverage68 at 1.0 | coverage95 at 1.0 |", "|" + "---|" * 9]
+    for (label, rows), method in itertools.product(rows_by_config.items(), ("fused", "paper")):
         people = {}
         for r in rows:
-            for scale, e in (r.get("fused_by_scale") or {}).items():
+            for scale, e in ((r.get("by_noise_scale") or {}).get(method) or {}).items():
                 if e is not None:
                     g = r["gt_depth_m"]
                     people.setdefault(scale, []).append((r["dataset"], e["i68"][0] <= g <= e["i68"][1],
@@ -156,7 +162,7 @@ def lodo_table(rows_by_config):
             c68, c95 = _coverage(test(best))
             d68, d95 = _coverage(test("1.0"))
             pct = [fmt(100 * v, pct=True) for v in (c68, c95, d68, d95)]
-            lines.append(f"| {label} | {held} | {len(test(best))} | {best} | " + " | ".join(pct) + " |")
+            lines.append(f"| {label} | {method} | {held} | {len(test(best))} | {best} | " + " | ".join(pct) + " |")
     return "\n".join(lines)
 
 
@@ -225,7 +231,7 @@ def run_config(frames, backend, label, undistort=True, camera_mode="truth", came
                    "pitch_deg": cam.pitch_deg}
             if pose is not None:
                 row.update(estimates(pose, cam))
-                row["fused_by_scale"] = scaled_fusions(pose, cam)
+                row["by_noise_scale"] = scaled_fusions(pose, cam)
                 if frame.distortion is not None:
                     row["other"] = {"undistorted": not row["undistorted"], **estimates(pose, other)}
                 if frame.pitch_deg is not None:
@@ -601,9 +607,9 @@ def main(argv=None) -> int:
               "intervals (from the PITs), pooled over sets, and the PIT histogram.", "",
               calibration_table(rows_by_config),
               "", "### Noise scale by leave-one-dataset-out", "",
-              "The fused method's one tunable, a factor on the keypoint-noise SD, chosen on the other sets "
+              "Each method's one tunable, a factor on the keypoint-noise SD, chosen on the other sets "
               "(coverage of both intervals nearest nominal) and reported on the held-out one; (all): the "
-              "choice on every set, what egodist.distance.fused.NOISE_SCALE would be set to.", "",
+              "choice on every set (egodist.distance.fused.NOISE_SCALE, paper.PAPER_NOISE_SCALE).", "",
               lodo_table(rows_by_config)]
     text = "\n".join(lines) + "\n"
     atomic_write_text(args.out / "accuracy.md", text)

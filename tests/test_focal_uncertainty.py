@@ -23,7 +23,8 @@ def test_a_focal_length_known_less_well_widens_the_systematic_part_and_the_inter
     assert loose.depth_m == pytest.approx(exact.depth_m, rel=1e-3)  # the median stays
     assert loose.systematic_log_sd == pytest.approx(math.hypot(exact.systematic_log_sd, 0.05), rel=1e-6)
     w = lambda e: math.log(e.interval68_m[1] / e.interval68_m[0])  # noqa: E731
-    assert w(loose) > w(exact) + 0.01
+    half = 0.5 * w(exact)  # the 68% interval's log half-width grows as the SDs add
+    assert 0.5 * w(loose) == pytest.approx(math.hypot(half, 0.05), rel=0.05)
 
 
 def test_profiles_keep_the_focal_uncertainty_and_refuse_a_bad_one(tmp_path):

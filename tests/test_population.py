@@ -15,7 +15,8 @@ import pytest
 
 from egodist.camera import CameraModel
 from egodist.distance.cues import keypoint_sd_px
-from egodist.distance.fused import fuse
+from egodist.distance.fused import NOISE_SCALE, fuse
+from egodist.distance.paper import PAPER_NOISE_SCALE
 from egodist.distance.population import ADULTS, ENDS, SEGMENTS
 from egodist.eval import data_root
 from egodist.pose.base import Pose
@@ -54,11 +55,11 @@ def test_the_mixture_is_the_real_population_with_both_sexes_weighed_equally():
     assert 0.053 < ADULTS.size_log_sd < 0.062
 
 
-def _pose(points, rng, noise):
+def _pose(points, rng, noise, unit=None):
     xy = project(points)
     if noise:
-        xy = xy + noise * rng.normal(0, 1, (17, 2)) * keypoint_sd_px(float(points[:, 2].mean()), 1000.0,
-                                                                     (1280, 720))[:, None]
+        unit = rng.normal(0, 1, (17, 2)) if unit is None else unit
+        xy = xy + noise * unit * keypoint_sd_px(float(points[:, 2].mean()), 1000.0, (1280, 720))[:, None]
     return Pose(xy, np.full(17, 0.9), None, 0.9)
 
 
@@ -85,8 +86,8 @@ def test_population_alone_the_intervals_cover_at_least_nominal():
 @needs_ansur
 def test_with_the_assumed_keypoint_noise_both_methods_cover_near_nominal():
     # 2000 real people standing as people do (knees and hips flexed up to 15-20 degrees), 2-10 m,
-    # yaw +-60, below a camera pitched 0-20 degrees (given), keypoint noise at the level the
-    # estimator assumes. Measured (docs/accuracy.md "Population draws"): fused 64% / 92%, paper
+    # yaw +-60, below a camera pitched 0-20 degrees (given), keypoint noise at the level each
+    # method assumes. Measured (docs/accuracy.md "Population draws"): fused 64% / 92%, paper
     # 63% / 95%; the goal, +-3 points of nominal, is not quite met at the 68% level.
     from egodist.distance.methods import METHODS
     from postures import POSTURE_MAKERS, pitched
@@ -98,9 +99,11 @@ def test_with_the_assumed_keypoint_noise_both_methods_cover_near_nominal():
         level = place(POSTURE_MAKERS["standing"](rng, body), rng.uniform(-0.3, 0.3) * z, z, rng.uniform(-60, 60))
         pts = pitched(level, pitch)
         cam = dataclasses.replace(CAM, pitch_deg=pitch)
-        pose = _pose(pts, rng, 1.0)
         zt = torso_depth(pts)
+        noise = rng.normal(0, 1, (17, 2))
         for m, out in hits.items():
+            # Each method's keypoints as noisy as it assumes (its noise scale on the common model).
+            pose = _pose(pts, rng, NOISE_SCALE if m == "fused" else PAPER_NOISE_SCALE, noise)
             e = METHODS[m](pose, cam, 0.2)
             if e.depth_m is not None:
                 out.append((e.interval68_m[0] <= zt <= e.interval68_m[1], e.interval95_m[0] <= zt <= e.interval95_m[1]))

@@ -49,8 +49,9 @@ from egodist.distance.posterior import LogDepthPosterior, population_posterior
 from egodist.distance.posture import PostureResult, classify
 from egodist.pose.base import Pose
 
-# One global factor on the keypoint-noise SD, for model error the terms leave out. Chosen by
-# leave-one-dataset-out in benchmarks/accuracy.py (docs/accuracy.md); 1.0 = the priors as they are.
+# One global factor on the keypoint-noise SD, for model error the terms leave out. Leave-one-
+# dataset-out in benchmarks/accuracy.py chose 0.25-1.0 depending on the set held out: no choice
+# that the sets agree on, so the priors stay as they are (docs/accuracy.md).
 NOISE_SCALE = 1.0
 
 

@@ -18,6 +18,9 @@ PAPER_LOG_SD = log_sd_of_cv(PAPER_RELATIVE_SD)  # the same spread as a log-SD
 # the fused method's model (egodist.distance.cues.keypoint_sd_px: COCO's per-keypoint sigmas at the
 # person's scale), so both methods' intervals rest on one noise assumption.
 KEYPOINT_SD_PX = 3.0
+# Factor on that noise for D_et, chosen by leave-one-dataset-out in benchmarks/accuracy.py: each
+# held-out set's choice on the others was 0.5-0.75, the choice on all sets 0.5 (docs/accuracy.md).
+PAPER_NOISE_SCALE = 0.5
 # The interval's person-constant part: the ear-torso length over ANSUR II men and women (log-SD
 # 0.094) and where a model puts ear and shoulder on the landmarks (egodist.distance.population).
 _I = SEGMENTS.index("ear_torso")
@@ -40,11 +43,13 @@ def _d_et_noise_px(et, depth: float, camera: CameraModel) -> float:
     # The shoulder midpoint averages two points; OpenPose's Neck is one point of about a shoulder's noise.
     torso = math.sqrt(float(shoulders @ shoulders)) / 2 if et.torso_source == "shoulder_midpoint" else \
         float(shoulders.mean())
-    return max(math.hypot(ear, torso), math.sqrt(2) * KEYPOINT_SD_PX)
+    return math.hypot(ear, torso)
 
 
-def paper_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE) -> DistanceEstimate:
-    """The paper's cue: depth from Equation (1) inverted, with a body-size + keypoint-noise error bar."""
+def paper_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, *,
+                   noise_scale: float | None = None) -> DistanceEstimate:
+    """The paper's cue: depth from Equation (1) inverted, with a body-size + keypoint-noise error bar.
+    ``noise_scale``: factor on the keypoint noise (default ``PAPER_NOISE_SCALE``)."""
     m = measure_ear_torso(pose, min_score)
     if m.value is None:
         return DistanceEstimate(reason=m.reason)
@@ -54,7 +59,9 @@ def paper_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
     if not math.isfinite(depth) or depth <= 0:
         return est.refused(f"D_et = {et.d_et_px:.1f} px is at or below the profile's a = {camera.a:.1f} px")
     # Body size, the view and the two keypoints' noise are independent relative errors.
-    keypoints = log_sd_of_cv(_d_et_noise_px(et, depth, camera) / et.d_et_px)
+    scale = PAPER_NOISE_SCALE if noise_scale is None else noise_scale
+    noise_px = max(scale * _d_et_noise_px(et, depth, camera), math.sqrt(2) * KEYPOINT_SD_PX)
+    keypoints = log_sd_of_cv(noise_px / et.d_et_px)
     systematic = math.hypot(PAPER_SYSTEMATIC_LOG_SD, camera.focal_log_sd)
     log_sd = math.sqrt(systematic ** 2 + VIEW_LOG_SD ** 2 + keypoints ** 2)
     return est.with_depth(depth, upper_sd_m(depth, log_sd), *log_intervals(depth, log_sd),

@@ -233,8 +233,10 @@ class DepthSmoother:
                         s, restarted = kf_init(z, max((1 - share) * rest, MIN_REL_NOISE ** 2), t, self.rate_sd), True
                         self.restarts += 1
                     else:
+                        # The filter weighs each detection by the least correlated share (how it
+                        # smooths does not depend on the scatter seen); only the floor uses the track's own.
                         share = self._share(tid, s, z, rest)
-                        s = kf_update(s, z, max((1 - share) * rest, MIN_REL_NOISE ** 2))
+                        s = kf_update(s, z, max((1 - self.correlated_noise) * rest, MIN_REL_NOISE ** 2))
                 total, n = self._floor.get(tid, (0.0, 0))
                 self._floor[tid] = (total + sys2, n + 1)
                 self._correlated[tid] = share * rest
