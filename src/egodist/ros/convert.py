@@ -97,6 +97,13 @@ def quaternion(r: np.ndarray) -> tuple[float, float, float, float]:
     return x / n, y / n, z / n, w / n
 
 
+def group_name(group, sec: int, ns: int) -> str:
+    """hri_msgs/Group.group_id: "g<id>" from the stream's stable group id (the same group keeps its name
+    across frames, docs/scene.md); a group without one (a single image) is named by its stamp and index."""
+    gid = getattr(group, "group_id", None)
+    return f"g{gid}" if gid is not None else f"g{sec}_{ns:09d}_{group.index}"
+
+
 def body_rotation(yaw_floor_rad: float, pitch_deg: float) -> np.ndarray:
     """Rotation (columns: body x, y, z in the optical camera frame) of a body facing floor yaw
     ``yaw_floor_rad`` (REP 103, about the floor's z) with z up, seen by a camera pitched down by
@@ -244,7 +251,7 @@ class Converter:
             if len(members) < 2:  # members without a track id yet (a new track): no Group of fewer than two persons
                 continue
             out.append(("/humans/interactions/groups", "hri_msgs/msg/Group",
-                        T("hri_msgs/msg/Group")(header=hdr, group_id=f"g{sec}_{ns:09d}_{g.index}", members=members)))
+                        T("hri_msgs/msg/Group")(header=hdr, group_id=group_name(g, sec, ns), members=members)))
 
         out.append(("/egodist/detections", "vision_msgs/msg/Detection3DArray", self._detections(fr, camera, hdr)))
         out.append(("/people", "people_msgs/msg/People", self._people(fr, tracked, hdr, pfid, pitch)))

@@ -178,6 +178,9 @@ class RosNode:
         from egodist.ros.qos import sensor_data_qos
 
         self.participant, self.processor, self.converter, self.config = participant, processor, converter, config
+        from egodist.scene import SceneGroups
+
+        self.groups = SceneGroups()  # the stream's groups: held over frames, stable group ids (docs/scene.md)
         self.say, self.report = say, Reporter(say)
         self.camera_given = camera_given
         self.store = converter.typestore
@@ -287,7 +290,7 @@ class RosNode:
         est = self.processor.estimator
         cam = fr.result.camera or est.camera_for(w, h, fr.result.path)
         scene = fr.scene(cam, camera_height_m=self.config.camera_height_m, pitch_deg=self.config.pitch_deg,
-                         min_score=self.config.min_score)
+                         min_score=self.config.min_score, groups=self.groups)
         for topic, msgtype, msg in self.converter.frame(fr, cam, scene, stamp):
             self.publish(topic, msgtype, msg)
         self._last_stamp = stamp

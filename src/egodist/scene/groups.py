@@ -392,6 +392,11 @@ MIN_PAIR_M = 0.05  # closer than this is one person seen twice (a tracker's dupl
 # together without facing each other (at a machine, side by side) it is low and grouping must lean
 # on proximity, so the MDL grows (AdaptiveParams.facing_exponent).
 FACING_SHARE_PRIOR = 0.5
+# The facing shares the MDL's facing factor was chosen on: the real sequences span 0.27-0.61
+# (benchmarks/groups.py). Outside that range the factor is held at its ends rather than
+# extrapolated: a lone pair facing each other frame after frame drives the share towards 1, and an
+# MDL shrunk by (0.5 / 1)^3 splits that very pair (the ROS node's two-person test did).
+FACING_SHARE_RANGE = (0.25, 0.6)
 FACING_SHARE_PRIOR_WEIGHT = 20.0  # people
 FACING_SHARE_WINDOW = 30  # frames
 
@@ -471,8 +476,9 @@ class AdaptiveParams:
 
     def at(self, scale: float, facing_share: float = FACING_SHARE_PRIOR) -> dict:
         """gcff keyword arguments at spacing ``scale`` (m) and facing share: MDL *
-        (FACING_SHARE_PRIOR / share) ** facing_exponent."""
-        f = (FACING_SHARE_PRIOR / max(facing_share, 0.05)) ** self.facing_exponent
+        (FACING_SHARE_PRIOR / share) ** facing_exponent, the share held within FACING_SHARE_RANGE."""
+        share = min(max(facing_share, FACING_SHARE_RANGE[0]), FACING_SHARE_RANGE[1])
+        f = (FACING_SHARE_PRIOR / share) ** self.facing_exponent
         return {"stride": self.stride_per_scale * scale, "mdl": self.mdl_per_scale2 * scale**2 * f,
                 "proposal_sd": self.proposal_sd_per_scale * scale, "body_radius": self.body_radius_m}
 
