@@ -21,6 +21,7 @@ STAGES = [
     {"estimator"},  # the whole per-image path
     {"stream", "scene"},  # over time (tracking, smoothing); over people (positions, groups)
     {"output", "calibration", "ros"},  # files, images, video, plots; samples -> fit -> profile; the ROS 2 adapter
+    {"batch"},  # whole corpora: per-input work, the resumable journal, worker pools, Ray
     {"eval", "testing"},  # dataset readers and metrics; synthetic people for tests and benchmarks
     {"cli", "__main__", "__init__"},  # the command line and the public API
 ]

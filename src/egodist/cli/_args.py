@@ -26,6 +26,7 @@ from egodist.camera import (
     HfovCamera,
 )
 from egodist.pose.base import PoseBackend
+from egodist.pose.spec import BackendSpec, default_threads
 from egodist.profile import load_profile, resolve_camera
 
 
@@ -112,6 +113,8 @@ SECONDS = finite_float(0, 86400, lo_open=True, unit="seconds")
 SECONDS_OR_ZERO = finite_float(0, 86400 * 365, unit="seconds; 0 = never")
 FRAMES = positive_int()
 QUEUE = int_range(1, 1000, unit="frames")
+JOBS = int_range(1, 1024, unit="worker processes")
+THREADS = int_range(1, 256, unit="threads")
 
 
 def k_values(text: str) -> tuple[float, float, float, float]:
@@ -257,6 +260,9 @@ def add_pose_arguments(parser: argparse.ArgumentParser, *, method: bool = True) 
                         "people, at more cost")
     g.add_argument("--min-score", type=MIN_SCORE, default=0.2, metavar="S",
                    help="keypoint confidence needed to use a point (default 0.2)")
+    g.add_argument("--threads", type=THREADS, default=None, metavar="N",
+                   help="inference threads of the pose model, per worker (default: the CPU cores shared among "
+                        "the --jobs workers, at least 1 and at most 4 each)")
     if not method:
         return
     g.add_argument("--method", default="fused", metavar="NAME",
@@ -264,23 +270,18 @@ def add_pose_arguments(parser: argparse.ArgumentParser, *, method: bool = True) 
                         "cue of Equation 1 alone), torso (0.48 m shoulder-hip segment)")
 
 
+def backend_spec(args: argparse.Namespace, jobs: int = 1) -> BackendSpec:
+    """The pose backend the arguments name, not loaded yet (each worker of a batch loads its own);
+    ``jobs`` workers share the cores when --threads is not given."""
+    threads = getattr(args, "threads", None) or default_threads(jobs)
+    return BackendSpec(getattr(args, "backend", "movenet"), getattr(args, "model", None),
+                       getattr(args, "input_size", None), getattr(args, "tiles", "off"),
+                       getattr(args, "tile_px", 384), threads)
+
+
 def make_backend(args: argparse.Namespace) -> PoseBackend:
     """The pose backend the arguments name (loaded now: a model that cannot load fails here)."""
-    base: PoseBackend
-    if getattr(args, "backend", "movenet") == "yolo":
-        from egodist.pose import yolo
-
-        base = yolo.YoloPose(args.model, input_size=args.input_size or yolo.DEFAULT_INPUT_SIZE)
-    else:
-        from egodist.pose import movenet
-
-        base = movenet.MoveNet(args.model, input_size=args.input_size or movenet.DEFAULT_INPUT_SIZE)
-    tiles = getattr(args, "tiles", "off")
-    if tiles == "off":
-        return base
-    from egodist.pose.tiles import Tiled
-
-    return Tiled(base, mode=tiles, tile_px=args.tile_px)
+    return backend_spec(args).build()
 
 
 def add_input_arguments(parser: argparse.ArgumentParser) -> None:
@@ -309,3 +310,18 @@ def check_scene_arguments(args: argparse.Namespace, camera) -> None:
     if getattr(camera, "fx", 1.0) is None:
         raise CameraError(f"camera '{camera.name}' has no intrinsics (fx): floor positions need "
                           "--fx, --hfov or a profile with fx")
+
+
+def add_batch_arguments(parser: argparse.ArgumentParser, unit: str = "input") -> None:
+    """--jobs, --resume and --ray: a batch on every core of this machine, or on a Ray cluster
+    (docs/scale.md)."""
+    g = parser.add_argument_group("whole corpora (docs/scale.md)")
+    g.add_argument("--jobs", type=JOBS, default=1, metavar="N",
+                   help=f"worker processes, each with its own model and --threads (default 1: this process); the "
+                        f"outputs are the same as with one; a worker that dies costs only the {unit} it was on")
+    g.add_argument("--resume", action="store_true",
+                   help=f"continue a stopped batch from OUT.partial: {unit}s already done (same path, size and "
+                        f"mtime) are skipped, the others processed; needs --out FILE or --csv FILE")
+    g.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help="run on Ray (pip install 'egodist[ray]'): the cluster at ADDRESS (e.g. ray://head:10001 or "
+                        "auto), or a local Ray instance without one")

@@ -8,13 +8,9 @@ import argparse
 import os
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from egodist.camera import CameraError
-from egodist.cli._args import camera_from_args, check_scene_arguments, make_backend
-
-if TYPE_CHECKING:
-    from egodist.results import ImageResult
+from egodist.cli._args import backend_spec, camera_from_args, check_scene_arguments, make_backend
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -32,10 +28,12 @@ def process_images(args: argparse.Namespace, prog: str, *, scene: bool, plot_dir
 
     Every output is checked before the model loads (never an input, a link, a folder or a device);
     records are appended as each input finishes, so an interrupted run keeps them (``*.partial``)."""
+    from egodist.atomic import is_stream_target
+    from egodist.batch.journal import BatchOutputs, settings_digest
+    from egodist.batch.work import ImageJob, ImageSettings
     from egodist.distance.methods import METHODS
-    from egodist.errors import EXIT_INTERRUPTED, EXIT_SOME_FAILED, EXIT_USAGE, OutputError
-    from egodist.estimator import Estimator
-    from egodist.output.writers import CsvWriter, JsonlWriter
+    from egodist.errors import EXIT_INTERRUPTED, EXIT_SOME_FAILED, EXIT_USAGE, EgodistError, OutputError
+    from egodist.output.parquet import is_parquet, require_pyarrow
     from egodist.sources.images import expand_paths, not_images
 
     err = lambda msg: print(f"egodist {prog}: {msg}", file=sys.stderr)  # noqa: E731
@@ -83,83 +81,148 @@ def process_images(args: argparse.Namespace, prog: str, *, scene: bool, plot_dir
     output_names = OutputNames(args.paths)
     stems = [output_names.stem(job[0] or job[1]) for job in jobs]
     csv_path = getattr(args, "csv", None)
+    parquet = None
+    if is_parquet(args.out):  # --out results.parquet: Parquet instead of JSON Lines
+        parquet, jsonl = args.out, None
+    else:
+        jsonl = args.out or "-"
     try:  # every output is checked before the model loads: a refusal costs nothing and writes nothing
         _check_outputs(args, jobs, stems, plot_dir, csv_path)
+        if parquet:
+            require_pyarrow()
+        if args.resume and not any(t and t != "-" and not is_stream_target(t) for t in (args.out, csv_path)):
+            raise OutputError("--resume continues the batch kept beside a result file: give --out FILE or --csv FILE")
     except OutputError as exc:
         err(exc)
         return EXIT_USAGE
 
     from egodist.pose.movenet import ModelError
 
+    workers = 1 if args.ray else args.jobs
+    spec = None if args.keypoints else backend_spec(args, workers)
     try:  # load the model before any output is opened: a model that cannot load is a usage error
-        backend = None if args.keypoints else make_backend(args)
+        backend = None if spec is None else make_backend(args) if workers == 1 and not args.ray else spec.build()
     except (ModelError, ValueError) as exc:
         err(exc)
         return EXIT_USAGE
-    estimator = Estimator(camera, backend, method=args.method, min_score=args.min_score)
-    out = csv_out = None
+    settings = ImageSettings(camera, spec, args.method, args.min_score, size, scene=scene,
+                             camera_height=getattr(args, "camera_height", None), pitch=getattr(args, "pitch", 0.0),
+                             annotate=args.annotate, plot_dir=plot_dir, summaries=not args.quiet)
+    todo_all = [ImageJob(i, None if im is None else str(im), None if kp is None else str(kp), stem)
+                for i, ((im, kp), stem) in enumerate(zip(jobs, stems, strict=True))]
     try:
-        out = JsonlWriter(args.out or "-", "--out")
-        csv_out = CsvWriter(csv_path) if csv_path else None
+        outputs = BatchOutputs([j.key for j in todo_all], jsonl=jsonl, csv=csv_path, parquet=parquet,
+                               run=settings_digest(_record_settings(args, scene, plot_dir)), resume=args.resume)
     except OutputError as exc:
         err(exc)
-        if out is not None:
-            out.discard()
         return EXIT_USAGE
-    done = 0
+    before = set(outputs.done_before)
+    for i in outputs.done_before:  # done before --resume: counted (and named) as in one run
+        rec = outputs.record_of(i)
+        if rec.get("error"):
+            failures += 1
+            err(rec["error"])
+    if args.resume and outputs.kept_in is not None:
+        err(f"resuming: {len(before)} of {len(jobs)} inputs already done in {outputs.kept_in}")
+    todo = [j for j in todo_all if j.index not in before]
+    done = len(before)
     status = None
     completed = False
+    executor = None
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(jobs), initial=done, unit="img", disable=len(jobs) <= 3 or None, file=sys.stderr,
+               desc=prog, dynamic_ncols=True, smoothing=0.1)
     try:
-        from tqdm import tqdm
-
-        results = estimator.estimate_many(jobs, image_size=size)
-        for (result, image), stem in tqdm(zip(results, stems, strict=True), total=len(jobs), unit="img",
-                                          disable=len(jobs) <= 3 or None, file=sys.stderr, desc=prog):
-            if scene and not result.error:
-                result = _with_scene(result, args, plot_dir, stem)
-            if result.error:
-                failures += 1
-                err(result.error)
-            out.write(result)
-            if csv_out:
-                csv_out.write(result)
+        executor = _executor(args, settings, backend, workers)
+        for d in executor.run(todo):
+            outputs.add(d)
             done += 1
-            if args.annotate and image is not None and not result.error:
-                from egodist.output.annotate import annotate, write_image
-
-                write_image(Path(args.annotate) / f"{stem}.png", annotate(image, result, args.min_score))
-            if not args.quiet and not result.error:
-                if scene:
-                    scene_summary(result)
-                else:
-                    _summary(result)
+            bar.update(1)
+            if d.error:
+                failures += 1
+                bar.write(f"egodist {prog}: {d.error}", file=sys.stderr)
+            elif d.summary:
+                bar.write(d.summary, file=sys.stderr)
         completed = True
     except KeyboardInterrupt:
         status = EXIT_INTERRUPTED
-        err(f"interrupted after {done} of {len(jobs)} inputs")
+        if executor is not None:  # the inputs the workers are on, if they finish at once
+            for d in executor.drain():
+                outputs.add(d)
+                done += 1
     except OutputError as exc:
         status = EXIT_SOME_FAILED
         err(exc)
+    except EgodistError as exc:  # the workers cannot start (PoolError, Ray)
+        status = EXIT_SOME_FAILED
+        err(exc)
     finally:
+        bar.close()
+        if executor is not None:
+            executor.close()
         ok = completed and status is None
-        for w in (out, csv_out):
-            if w is None:
-                continue
-            try:
-                where = w.close(ok=ok)
-            except OutputError as exc:
-                err(exc)
-                status = EXIT_SOME_FAILED
-                continue
-            if not ok and where is not None:
-                err(f"the {w.records if w is out else max(w.records - 1, 0)} finished records are kept in {where}; "
-                    f"{w.name} was left as it was")
+        kept = outputs.kept_in
+        try:
+            outputs.close(ok=ok)
+        except OutputError as exc:
+            err(exc)
+            status = status or EXIT_SOME_FAILED
+            ok = False
+        if status == EXIT_INTERRUPTED:
+            err(f"interrupted after {done} of {len(jobs)} inputs")
+        if not ok and kept is not None:
+            targets = " and ".join(str(t) for t in (args.out, csv_path) if t and t != "-" and not is_stream_target(t))
+            err(f"the {done} finished records are kept in {kept}; {targets} "
+                f"{'were' if ' and ' in targets else 'was'} left as it was; run the same command with --resume "
+                f"to continue")
     if status is not None:
         return status
     if failures:
         err(f"{failures} of {inputs} inputs could not be processed")
         return EXIT_SOME_FAILED
     return 0
+
+
+def _record_settings(args: argparse.Namespace, scene: bool, plot_dir: str | None) -> dict:
+    """The options that change a record (not the number of workers or threads): a journal written
+    with other ones is not resumed."""
+    names = ("camera", "profile", "intrinsics", "fx", "hfov", "K", "dist", "dist_model", "backend", "model",
+             "input_size", "tiles", "tile_px", "min_score", "method", "keypoints", "image_size", "camera_height",
+             "pitch")
+    return {**{n: getattr(args, n, None) for n in names}, "scene": scene}
+
+
+def _executor(args: argparse.Namespace, settings, backend, workers: int):
+    """Serial (this process, the model already loaded), a local pool of ``workers``, or Ray."""
+    if args.ray:
+        from egodist.batch.distributed import RayImages
+
+        return RayImages(settings, args.ray)
+    if workers > 1:
+        from egodist.batch.pool import image_pool
+
+        return image_pool(settings, workers)
+    from egodist.batch.work import ImageWorker
+
+    return _Serial(ImageWorker(settings, backend))
+
+
+class _Serial:
+    """The batch in this process, one input after the other."""
+
+    def __init__(self, worker):
+        self.worker = worker
+
+    def run(self, todo):
+        for job in todo:
+            yield self.worker.process(job)
+
+    def drain(self) -> list:
+        return []
+
+    def close(self) -> None:
+        pass
 
 
 def _no_camera(jobs) -> str | None:
@@ -211,23 +274,6 @@ def _check_outputs(args, jobs, stems, plot_dir, csv_path) -> None:
             check_output(Path(folder) / f"{stem}{suffix}", flag, inputs=inputs)
 
 
-def _with_scene(result: ImageResult, args: argparse.Namespace, plot_dir: str | None, stem: str) -> ImageResult:
-    """The result with its scene attached; a failure is carried in its record, so it never costs the others."""
-    from egodist.errors import OutputError
-    from egodist.results import ImageResult
-
-    try:
-        attach_scene(result, args.camera_height, args.pitch, args.min_score, plot_dir=plot_dir, stem=stem)
-    except (CameraError, ValueError) as exc:
-        result.error = f"{result.path}: {exc}"
-    except (KeyboardInterrupt, OutputError, MemoryError):
-        raise
-    except Exception as exc:  # a bug met on this input: named, and the batch goes on
-        name = str(result.path)
-        return ImageResult(name, None, None, error=f"{name}: internal error: {type(exc).__name__}: {exc}")
-    return result
-
-
 class OutputNames:
     """Names for per-image output files (annotated images, plots) that never collide: an image found
     in a folder keeps its path below that folder (``ann/s1/000.png`` for ``frames/s1/000.png``), and a
@@ -264,41 +310,3 @@ def _jobs(args, image_paths) -> list[tuple[Path | None, Path | None]]:
     if images:
         return [(p, keypoint_file_for(p, args.keypoints)) for p in images]
     return [(None, f) for f in sorted(Path(args.keypoints).rglob("*_keypoints.json"))]
-
-
-def _summary(result) -> None:
-    if not result.ok:
-        return
-    parts = []
-    for p in result.people:
-        parts.append(f"#{p.index} {p.depth_m:.2f} m" if p.depth_m is not None else f"#{p.index} ({p.reason})")
-    n = len(result.people)
-    print(f"{result.path}: {n} {'person' if n == 1 else 'people'}" + (": " + ", ".join(parts) if parts else ""),
-          file=sys.stderr)
-
-
-def attach_scene(result, camera_height_m, pitch_deg, min_score=0.2, plot_dir=None, stem=None):
-    """Build the scene of one ImageResult (with the camera it was estimated with), put it in
-    ``result.extra["scene"]`` and optionally write its bird's-eye PNG to ``plot_dir/<stem>_scene.png``.
-    Returns the Scene."""
-    from egodist.scene import build_scene
-
-    scene = build_scene(result, None, camera_height_m, pitch_deg, min_score=min_score)
-    result.extra["scene"] = scene.to_dict()
-    if plot_dir:
-        from egodist.output.birdseye import save_scene_plot
-
-        save_scene_plot(scene, Path(plot_dir) / f"{stem or _stem(result)}_scene.png", title=str(result.path))
-    return scene
-
-
-def _stem(result) -> str:
-    return Path(result.path).stem if result.path else "image"
-
-
-def scene_summary(result) -> None:
-    sc = result.extra.get("scene", {})
-    parts = [f"#{p['id']} {p['distance_m']:.2f} m {p['zone']}" for p in sc.get("people", [])]
-    groups = ["{" + ",".join(str(m) for m in g["members"]) + "}" for g in sc.get("groups", [])]
-    print(f"{result.path}: {len(parts)} placed" + (": " + ", ".join(parts) if parts else "")
-          + (f"; groups {' '.join(groups)}" if groups else ""), file=sys.stderr)

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from egodist.cli._args import add_camera_arguments, add_input_arguments, add_pose_arguments, add_scene_arguments
+from egodist.cli._args import (
+    add_batch_arguments,
+    add_camera_arguments,
+    add_input_arguments,
+    add_pose_arguments,
+    add_scene_arguments,
+)
 
 EXAMPLES = """examples:
   egodist estimate photo.jpg --hfov 60
@@ -53,6 +59,7 @@ def register(sub) -> argparse.ArgumentParser:
                         "with --annotate also a bird's-eye PNG (see 'egodist scene')")
     add_scene_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
+    add_batch_arguments(p, "image")
     p.set_defaults(func=run)
     return p
 

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from egodist.cli._args import add_camera_arguments, add_input_arguments, add_pose_arguments, add_scene_arguments
+from egodist.cli._args import (
+    add_batch_arguments,
+    add_camera_arguments,
+    add_input_arguments,
+    add_pose_arguments,
+    add_scene_arguments,
+)
 
 EXAMPLES = """examples:
   egodist scene photo.jpg --hfov 60 --camera-height 1.2 --plot out/birdseye
@@ -39,6 +45,7 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="DIR", help="write a bird's-eye PNG per image here")
     p.add_argument("--annotate", metavar="DIR", help="write annotated images here")
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
+    add_batch_arguments(p, "image")
     p.set_defaults(func=run)
     return p
 

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from egodist.atomic import LineFile, check_output, csv_line, is_stream_target, output_error, publish
+from egodist.atomic import LineFile, check_output, csv_line, cut_torn_line, is_stream_target, output_error, publish
 from egodist.errors import OutputError
 from egodist.results import CSV_COLUMNS, ImageResult
 
@@ -34,7 +34,9 @@ def partial_path(target: str | os.PathLike) -> Path:
 class ResultFile:
     """Lines to ``path`` (see the module doc). ``close(ok)`` publishes (ok) or keeps the partial file."""
 
-    def __init__(self, path: str | os.PathLike, what: str = "--out"):
+    def __init__(self, path: str | os.PathLike, what: str = "--out", *, keep: bool = False):
+        """``keep``: continue the partial file a stopped run left (its unfinished last line cut),
+        rather than start it again."""
         self.target = Path(path) if str(path) != "-" else None
         self.partial: Path | None = None
         self._written = 0
@@ -58,7 +60,10 @@ class ResultFile:
         except ImportError:  # not POSIX: no lock, the rest holds
             pass
         try:
-            os.ftruncate(fd, 0)
+            if keep:
+                cut_torn_line(fd)
+            else:
+                os.ftruncate(fd, 0)
         except OSError as exc:
             raise output_error(self.partial, exc) from None
 
@@ -146,7 +151,10 @@ class CsvWriter(ResultFile):
         self.write_line(csv_line(columns))
 
     def write(self, result: ImageResult) -> None:
-        for row in result.csv_rows():
+        self.write_rows(result.csv_rows())
+
+    def write_rows(self, rows) -> None:
+        for row in rows:
             self.write_line(csv_line(finite_or_none(list(row))))
 
 

@@ -1,0 +1,233 @@
+"""A pool of worker processes for a batch: each loads the model once and takes one input at a time,
+so the pool always knows which input a worker is on. A worker that dies (a decoder crash, the OOM
+killer, kill -9) is replaced, and the input it was on gets a record saying so (``retry``: --resume
+processes it again); the others go on. Workers ignore Ctrl-C (the terminal sends it to the whole
+process group): the command stops them, after letting each finish the input it is on for a moment.
+A worker ends with the command, also when the command is killed (Linux: PR_SET_PDEATHSIG; elsewhere
+at its next read of the closed pipe)."""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import os
+import signal
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from multiprocessing.connection import Connection, wait
+from typing import Any
+
+from egodist.batch.work import Done, ImageJob, ImageSettings, ImageWorker, failed
+from egodist.errors import EgodistError, OutputError
+
+GRACE_S = 2.0  # on a stop: how long workers may take to finish the input they are on
+MAX_FAILED_STARTS = 3  # workers dying before their first input, in a row: the pool gives up
+
+
+class PoolError(EgodistError):
+    """The workers cannot start (the model does not load in them, they die at once)."""
+
+
+def _die_with_parent() -> None:
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        if os.getppid() == 1:  # the parent died before the call
+            os._exit(0)
+
+
+def _serve(conn: Connection, make: Callable[[], Any], process: str) -> None:
+    """A worker: build the processor, then process each job sent until None or the pipe closes."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _die_with_parent()
+    with contextlib.suppress(Exception):
+        import cv2
+
+        cv2.setNumThreads(1)  # decoding and resizing: one thread, the model has its own
+    try:
+        worker = make()
+    except Exception as exc:  # noqa: BLE001 - a model that does not load: said by the command
+        conn.send(("failed", f"{type(exc).__name__}: {exc}" if not isinstance(exc, EgodistError) else str(exc)))
+        return
+    conn.send(("ready", os.getpid()))
+    fn = getattr(worker, process)
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        try:
+            result = fn(job)
+        except OutputError as exc:
+            conn.send(("output-error", str(exc)))
+            continue
+        except MemoryError:
+            result = failed(job, "out of memory while processing it")
+        try:
+            conn.send(("done", result))
+        except (BrokenPipeError, OSError):
+            return
+
+
+def _image_worker(settings: ImageSettings) -> ImageWorker:
+    return ImageWorker(settings)
+
+
+@dataclass
+class _Slot:
+    proc: Any
+    conn: Connection
+    job: Any = None
+    ready: bool = False
+
+
+def _how_it_died(proc) -> str:
+    code = proc.exitcode
+    if code is not None and code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"killed by {name}"
+    return f"exit status {code}"
+
+
+class Pool:
+    """``jobs`` worker processes, each running ``make()`` once and then ``make().<process>(job)`` per job.
+
+    ``run(todo)`` yields the results in the order they finish; ``close()`` stops the workers.
+    ``on_crash(job, how)`` makes the record of a job whose worker died."""
+
+    def __init__(self, jobs: int, make: Callable[[], Any], *, process: str = "process",
+                 on_crash: Callable[[Any, str], Any] | None = None, grace_s: float = GRACE_S):
+        self.size = jobs
+        self.make = make
+        self.process = process
+        self.on_crash = on_crash or (lambda job, how: failed(job, how, retry=True))
+        self.grace_s = grace_s
+        self.slots: list[_Slot] = []
+        self.crashes = 0
+        self._ctx = mp.get_context("spawn")  # never fork a process that holds model threads
+        self._failed_starts = 0
+
+    def _start(self) -> _Slot:
+        parent, child = self._ctx.Pipe()
+        proc = self._ctx.Process(target=_serve, args=(child, self.make, self.process), daemon=True)
+        proc.start()
+        child.close()
+        return _Slot(proc, parent)
+
+    def run(self, todo: list[Any]) -> Iterator[Any]:
+        queue = deque(todo)
+        while len(self.slots) < min(self.size, len(queue)):
+            self.slots.append(self._start())
+        while queue or any(s.job is not None for s in self.slots):
+            waitables: list[Any] = [s.conn for s in self.slots] + [s.proc.sentinel for s in self.slots]
+            ready = set(wait(waitables, timeout=1.0))
+            for i, slot in enumerate(list(self.slots)):
+                got = None
+                if slot.conn in ready or slot.proc.sentinel in ready:
+                    got = self._receive(slot)
+                if got is not None:
+                    yield got
+                slot = self.slots[i]
+                if slot.ready and slot.job is None and queue:
+                    slot.job = queue.popleft()
+                    try:
+                        slot.conn.send(slot.job)
+                    except (BrokenPipeError, OSError):
+                        pass  # it died: its sentinel says so at the next wait
+                elif slot.job is None and not queue and slot.ready:
+                    pass
+
+    def _receive(self, slot: _Slot) -> Any:
+        """One message of a worker, or its death handled; returns a result to yield, or None."""
+        try:
+            if slot.conn.poll():
+                kind, value = slot.conn.recv()
+                if kind == "ready":
+                    slot.ready = True
+                    self._failed_starts = 0
+                    return None
+                if kind == "failed":
+                    raise PoolError(value)
+                if kind == "output-error":
+                    slot.job = None
+                    raise OutputError(value)
+                job, slot.job = slot.job, None
+                return value
+        except (EOFError, OSError):
+            pass
+        if slot.proc.is_alive():
+            return None
+        slot.proc.join()
+        how = _how_it_died(slot.proc)
+        job = slot.job
+        i = self.slots.index(slot)
+        with contextlib.suppress(OSError):
+            slot.conn.close()
+        if job is None and not slot.ready:
+            self._failed_starts += 1
+            if self._failed_starts >= MAX_FAILED_STARTS:
+                raise PoolError(f"the worker processes die as they start ({how})")
+        self.crashes += job is not None
+        self.slots[i] = self._start()
+        if job is None:
+            return None
+        return self.on_crash(job, f"the worker processing it stopped ({how}); the other inputs went on, and "
+                                  f"--resume processes it again")
+
+    def drain(self) -> list[Any]:
+        """On a stop: the results of the inputs the workers are on, those that finish within the grace time."""
+        got = []
+        end = time.monotonic() + self.grace_s
+        while any(s.job is not None and s.proc.is_alive() for s in self.slots) and time.monotonic() < end:
+            busy = [s for s in self.slots if s.job is not None and s.proc.is_alive()]
+            ready = set(wait([s.conn for s in busy], timeout=max(0.0, end - time.monotonic())))
+            for s in busy:
+                if s.conn in ready:
+                    try:
+                        kind, value = s.conn.recv()
+                    except (EOFError, OSError):
+                        s.job = None
+                        continue
+                    if kind == "done":
+                        got.append(value)
+                    s.job = None
+        return got
+
+    def close(self) -> None:
+        """Stop every worker: asked first, then terminated, then killed."""
+        slots, self.slots = self.slots, []
+        for s in slots:
+            with contextlib.suppress(OSError, ValueError):
+                s.conn.send(None)
+        end = time.monotonic() + 1.0
+        for s in slots:
+            s.proc.join(timeout=max(0.0, end - time.monotonic()))
+        for s in slots:
+            if s.proc.is_alive():
+                s.proc.terminate()
+                s.proc.join(timeout=1.0)
+            if s.proc.is_alive():
+                s.proc.kill()
+                s.proc.join()
+            with contextlib.suppress(OSError):
+                s.conn.close()
+
+
+def image_pool(settings: ImageSettings, jobs: int) -> Pool:
+    import functools
+
+    return Pool(jobs, functools.partial(_image_worker, settings))
+
+
+def run_images(pool: Pool, todo: list[ImageJob]) -> Iterator[Done]:
+    yield from pool.run(todo)
