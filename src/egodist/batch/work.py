@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from egodist.camera import Camera, CameraError
+from egodist.distance.methods import Method
 from egodist.pose.base import PoseBackend
 from egodist.pose.spec import BackendSpec
 from egodist.results import ImageResult
@@ -22,7 +23,7 @@ class ImageSettings:
 
     camera: Camera | None
     backend: BackendSpec | None  # None: OpenPose keypoint files, no model
-    method: str
+    method: Method
     min_score: float
     image_size: tuple[int, int] | None = None
     scene: bool = False

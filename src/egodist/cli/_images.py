@@ -97,9 +97,11 @@ def process_images(args: argparse.Namespace, prog: str, *, scene: bool, plot_dir
         return EXIT_USAGE
 
     from egodist.pose.movenet import ModelError
+    from egodist.pose.spec import cores
 
     workers = 1 if args.ray else args.jobs
-    spec = None if args.keypoints else backend_spec(args, workers)
+    # Ray: one actor per CPU, one inference thread each (unless --threads)
+    spec = None if args.keypoints else backend_spec(args, cores() if args.ray else workers)
     try:  # load the model before any output is opened: a model that cannot load is a usage error
         backend = None if spec is None else make_backend(args) if workers == 1 and not args.ray else spec.build()
     except (ModelError, ValueError) as exc:

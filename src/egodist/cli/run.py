@@ -56,10 +56,11 @@ def register(sub) -> argparse.ArgumentParser:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("source", metavar="SOURCE",
+    p.add_argument("source", metavar="SOURCE", nargs="+",
                    help="video file, image folder, camera index (0, 1, ...), stream URL (rtsp://, http://...), or an "
                         "RGB-D source of 'egodist collect' (ROS bag, TUM RGB-D or color/+depth/ folder, realsense, "
-                        "openni2): then the depth sensor's reading at each torso point is logged beside the estimate")
+                        "openni2): then the depth sensor's reading at each torso point is logged beside the estimate; "
+                        "several recorded SOURCEs make a batch (one log, sources in order; --jobs, --ray, --resume)")
     add_camera_arguments(p)
     add_pose_arguments(p)
     o = p.add_argument_group("outputs")
@@ -102,6 +103,7 @@ def register(sub) -> argparse.ArgumentParser:
     t.add_argument("--no-track", action="store_true", help="no ids and no smoothing: raw per-frame values only")
     t.add_argument("--lost-s", type=_args.SECONDS, default=1.0, metavar="S",
                    help="an unseen person keeps the id this long (default 1)")
+    _args.add_batch_arguments(p, "source")
     p.set_defaults(func=run)
     return p
 
@@ -109,6 +111,17 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    if isinstance(args.source, list):
+        if len(args.source) > 1 or args.jobs > 1 or args.ray or args.resume:
+            from egodist.cli._sources import run_batch
+
+            return run_batch(args)
+        args.source = args.source[0]
+    return run_one(args)
+
+
+def run_one(args: argparse.Namespace, backend=None) -> int:
+    """One SOURCE (``backend``: a pose model already loaded, as a batch's worker keeps one)."""
     from egodist.errors import EXIT_USAGE
     from egodist.sources.base import SourceError
     from egodist.stream.runner import run_stream
@@ -129,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
     try:  # every output is checked before the model loads: a refusal costs nothing and writes nothing
         frames_origin = None if camera is not None else source_camera(source, args.source)
         _check_outputs(args, inputs)
-        processor = _processor(args, source, camera, frames_origin)
+        processor = _processor(args, source, camera, frames_origin, backend)
         outputs = _Outputs.open(args, source, inputs)
     except (OutputError, _Refused, CameraError) as exc:
         _close(source)
@@ -239,7 +252,7 @@ def source_camera(source, spec: str) -> str:
     raise CameraError(f"{spec}: no camera: {what}, and egodist does not guess one; {NO_CAMERA_HINT}")
 
 
-def _processor(args: argparse.Namespace, source, camera, frames_origin: str | None = None):
+def _processor(args: argparse.Namespace, source, camera, frames_origin: str | None = None, backend=None):
     """Estimator, tracker and smoother for this run. With no camera flag the source's own
     intrinsics (a bag's CameraInfo, a RealSense) are used where it has them (``frames_origin``
     names them in the records), or each image's EXIF camera (an image folder)."""
@@ -256,7 +269,7 @@ def _processor(args: argparse.Namespace, source, camera, frames_origin: str | No
         except TrackingUnavailable as exc:
             _say(f"egodist run: {exc}; going on without ids or smoothing (use --no-track to silence this)")
     try:
-        estimator = Estimator(camera, make_backend(args), method=args.method, min_score=args.min_score)
+        estimator = Estimator(camera, backend or make_backend(args), method=args.method, min_score=args.min_score)
     except (ModelError, ValueError) as exc:
         raise _Refused(str(exc)) from None
     from_frames = camera is None and frames_origin != "exif"
