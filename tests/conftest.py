@@ -14,6 +14,7 @@ REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("EGODIST_DATA") or REPO.parent / "shared" / "data")  # as the benchmarks
 sys.path.insert(0, str(Path(__file__).parent))  # tests/skeletons.py, tests/rgbd_recordings.py
 
+from batchkit import forty, videos  # noqa: E402, F401  (real images and videos with their serial runs: batch tests)
 from fuzzkit import cli  # noqa: E402, F401  (the in-process ``egodist`` fixture, for every test file)
 
 

@@ -143,6 +143,7 @@ class BatchOutputs:
         except OutputError:
             self.close(ok=False)
             raise
+        self.retries = 0  # inputs whose worker died: the journal is kept after the outputs, for --resume
         self.done_before: list[int] = []
         if self.journal is not None and resume:
             for i, key in enumerate(keys):
@@ -165,6 +166,7 @@ class BatchOutputs:
         """A finished input: into the journal at once, onto the streams when its turn comes."""
         if self.journal is not None:
             self.journal.append(self.keys[done.index], done)
+        self.retries += done.retry
         if self.streams:
             self._pending[done.index] = (done.record, done.rows)
             self._flush_streams()
@@ -190,7 +192,8 @@ class BatchOutputs:
 
     def close(self, *, ok: bool, say: Callable[[str], None] | None = None) -> None:
         """Streams closed; with ``ok`` every file output written from the journal and the journal
-        removed, else the journal kept. OutputError when an output cannot be written."""
+        removed (kept when a worker died on an input: ``--resume`` processes those again), else the
+        journal kept. OutputError when an output cannot be written."""
         if ok:
             self._flush_streams()
         errors: list[OutputError] = []
@@ -211,7 +214,7 @@ class BatchOutputs:
                 journal.file.close(ok=False)
             except OutputError as exc:
                 errors.append(exc)
-            if ok and not errors:
+            if ok and not errors and not self.retries:
                 os.unlink(journal.path)
         if errors:
             raise errors[0]

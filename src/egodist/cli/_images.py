@@ -180,6 +180,9 @@ def process_images(args: argparse.Namespace, prog: str, *, scene: bool, plot_dir
                 f"to continue")
     if status is not None:
         return status
+    if outputs.retries and kept is not None:
+        err(f"{outputs.retries} of {len(jobs)} inputs lost their worker (their records say so); {kept} is kept: "
+            f"the same command with --resume processes them again")
     if failures:
         err(f"{failures} of {inputs} inputs could not be processed")
         return EXIT_SOME_FAILED

@@ -1,0 +1,43 @@
+"""Ray (docs/scale.md): ``--ray`` on a local Ray instance of 2 CPUs, shared by the tests of this
+module (Ray takes seconds to start), gives the serial run's records, bad files included, for
+``estimate`` (Ray Data, an actor pool) and for ``run SOURCE...`` (one task per source)."""
+
+from __future__ import annotations
+
+import pytest
+
+import batchkit as kit
+from fuzzkit import leftovers
+
+ray = pytest.importorskip("ray")
+pytest.importorskip("ray.data")
+
+# Ray Data's own DataContext warns about its deprecated settings when it is first read
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def local_ray():
+    """One local Ray instance for the module; the command finds it running and leaves it running."""
+    from egodist.batch.distributed import connect
+
+    assert connect("local", num_cpus=2)
+    yield
+    ray.shutdown()
+
+
+def test_ray_gives_the_serial_records_bad_files_included(forty, tmp_path, cli):
+    folder, serial, serial_csv = forty
+    out, table = tmp_path / "o.jsonl", tmp_path / "o.csv"
+    r = cli("estimate", folder, *kit.FAST, "--ray", "--out", out, "--csv", table).check(1)
+    assert out.read_bytes() == serial and table.read_bytes() == serial_csv
+    for name in ("bad_empty.jpg", "bad_text.png", "bad_truncated.jpg"):
+        assert name in r.err
+    assert "3 of 40 inputs could not be processed" in r.err and leftovers(tmp_path) == []
+
+
+def test_ray_runs_each_source_as_a_task_and_joins_them_in_order(videos, tmp_path, cli):
+    paths, serial = videos
+    out = tmp_path / "batch.jsonl"
+    cli("run", *paths, *kit.FAST, "--ray", "--out", out).check(0)
+    assert out.read_bytes() == serial and leftovers(tmp_path) == []
