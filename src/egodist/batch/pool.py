@@ -1,5 +1,6 @@
-"""A pool of worker processes for a batch: each loads the model once and takes one input at a time,
-so the pool always knows which input a worker is on. A worker that dies (a decoder crash, the OOM
+"""A pool of worker processes for a batch: each loads the model once and is sent its inputs two at a
+time (the next waits in its pipe while it works on one, in order), so the pool always knows which
+input a worker is on. A worker that dies (a decoder crash, the OOM
 killer, kill -9) is replaced, and the input it was on gets a record saying so (``retry``: --resume
 processes it again); the others go on. Workers ignore Ctrl-C (the terminal sends it to the whole
 process group): the command stops them, after letting each finish the input it is on for a moment.
@@ -15,7 +16,7 @@ import signal
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
@@ -24,6 +25,7 @@ from egodist.errors import EgodistError, OutputError
 
 GRACE_S = 2.0  # on a stop: how long workers may take to finish the input they are on
 MAX_FAILED_STARTS = 3  # workers dying before their first input, in a row: the pool gives up
+PREFETCH = 2  # jobs sent ahead to each worker: the next one waits in its pipe while it works
 
 
 class PoolError(EgodistError):
@@ -84,8 +86,12 @@ def _image_worker(settings: ImageSettings) -> ImageWorker:
 class _Slot:
     proc: Any
     conn: Connection
-    job: Any = None
+    jobs: deque = field(default_factory=deque)  # sent, not yet done: the first is the one it is on
     ready: bool = False
+
+    @property
+    def job(self) -> Any:
+        return self.jobs[0] if self.jobs else None
 
 
 def _how_it_died(proc) -> str:
@@ -116,6 +122,7 @@ class Pool:
         self.crashes = 0
         self._ctx = mp.get_context("spawn")  # never fork a process that holds model threads
         self._failed_starts = 0
+        self._queue: deque = deque()
 
     def _start(self) -> _Slot:
         parent, child = self._ctx.Pipe()
@@ -126,81 +133,92 @@ class Pool:
 
     def run(self, todo: list[Any]) -> Iterator[Any]:
         queue = deque(todo)
+        self._queue = queue
         while len(self.slots) < min(self.size, len(queue)):
             self.slots.append(self._start())
-        while queue or any(s.job is not None for s in self.slots):
+        while queue or any(s.jobs for s in self.slots):
             waitables: list[Any] = [s.conn for s in self.slots] + [s.proc.sentinel for s in self.slots]
             ready = set(wait(waitables, timeout=1.0))
+            got = []
             for i, slot in enumerate(list(self.slots)):
-                got = None
                 if slot.conn in ready or slot.proc.sentinel in ready:
-                    got = self._receive(slot)
-                if got is not None:
-                    yield got
-                slot = self.slots[i]
-                if slot.ready and slot.job is None and queue:
-                    slot.job = queue.popleft()
-                    try:
-                        slot.conn.send(slot.job)
-                    except (BrokenPipeError, OSError):
-                        pass  # it died: its sentinel says so at the next wait
-                elif slot.job is None and not queue and slot.ready:
-                    pass
+                    got += self._receive(slot)
+                self._feed(self.slots[i], queue)  # before the results are handed on: no worker waits for them
+            yield from got
 
-    def _receive(self, slot: _Slot) -> Any:
-        """One message of a worker, or its death handled; returns a result to yield, or None."""
+    def _feed(self, slot: _Slot, queue: deque) -> None:
+        """Keep PREFETCH jobs sent to a ready worker, so it never waits for the next one."""
+        while slot.ready and len(slot.jobs) < PREFETCH and queue:
+            job = queue.popleft()
+            slot.jobs.append(job)
+            try:
+                slot.conn.send(job)
+            except (BrokenPipeError, OSError):
+                return  # it died: its sentinel says so at the next wait
+
+    def _receive(self, slot: _Slot) -> list[Any]:
+        """The messages a worker sent, or its death handled; returns the results to hand on."""
+        out = []
         try:
-            if slot.conn.poll():
+            while slot.conn.poll():
                 kind, value = slot.conn.recv()
                 if kind == "ready":
                     slot.ready = True
                     self._failed_starts = 0
-                    return None
-                if kind == "failed":
+                elif kind == "failed":
                     raise PoolError(value)
-                if kind == "output-error":
-                    slot.job = None
+                elif kind == "output-error":
+                    slot.jobs.popleft()
                     raise OutputError(value)
-                job, slot.job = slot.job, None
-                return value
+                else:
+                    slot.jobs.popleft()
+                    out.append(value)
         except (EOFError, OSError):
             pass
         if slot.proc.is_alive():
-            return None
+            return out
         slot.proc.join()
         how = _how_it_died(slot.proc)
-        job = slot.job
         i = self.slots.index(slot)
         with contextlib.suppress(OSError):
             slot.conn.close()
-        if job is None and not slot.ready:
+        if not slot.jobs and not slot.ready:
             self._failed_starts += 1
             if self._failed_starts >= MAX_FAILED_STARTS:
                 raise PoolError(f"the worker processes die as they start ({how})")
-        self.crashes += job is not None
         self.slots[i] = self._start()
-        if job is None:
-            return None
-        return self.on_crash(job, f"the worker processing it stopped ({how}); the other inputs went on, and "
-                                  f"--resume processes it again")
+        if slot.jobs:
+            job = slot.jobs.popleft()  # the one it was on; those sent after it go back to the queue
+            self._queue.extendleft(reversed(slot.jobs))
+            self.crashes += 1
+            out.append(self.on_crash(job, f"the worker processing it stopped ({how}); the other inputs went on, "
+                                          f"and --resume processes it again"))
+        return out
 
     def drain(self) -> list[Any]:
-        """On a stop: the results of the inputs the workers are on, those that finish within the grace time."""
+        """On a stop: the results of the inputs the workers are on, those that finish within the grace time
+        (the jobs queued behind them are not waited for)."""
         got = []
         end = time.monotonic() + self.grace_s
-        while any(s.job is not None and s.proc.is_alive() for s in self.slots) and time.monotonic() < end:
-            busy = [s for s in self.slots if s.job is not None and s.proc.is_alive()]
+        for s in self.slots:
+            while len(s.jobs) > 1:
+                s.jobs.pop()
+        while any(s.jobs and s.proc.is_alive() for s in self.slots) and time.monotonic() < end:
+            busy = [s for s in self.slots if s.jobs and s.proc.is_alive()]
             ready = set(wait([s.conn for s in busy], timeout=max(0.0, end - time.monotonic())))
             for s in busy:
-                if s.conn in ready:
-                    try:
-                        kind, value = s.conn.recv()
-                    except (EOFError, OSError):
-                        s.job = None
-                        continue
-                    if kind == "done":
-                        got.append(value)
-                    s.job = None
+                if s.conn not in ready:
+                    continue
+                try:
+                    kind, value = s.conn.recv()
+                except Exception:  # noqa: BLE001 - a pipe cut by the interrupt: that result is lost
+                    s.jobs.clear()
+                    continue
+                if kind == "done":
+                    got.append(value)
+                    s.jobs.popleft()
+                elif kind != "ready":
+                    s.jobs.clear()
         return got
 
     def close(self) -> None:

@@ -322,6 +322,20 @@ def add_batch_arguments(parser: argparse.ArgumentParser, unit: str = "input") ->
     g.add_argument("--resume", action="store_true",
                    help=f"continue a stopped batch from OUT.partial: {unit}s already done (same path, size and "
                         f"mtime) are skipped, the others processed; needs --out FILE or --csv FILE")
-    g.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+    g.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS", type=ray_address,
                    help="run on Ray (pip install 'egodist[ray]'): the cluster at ADDRESS (e.g. ray://head:10001 or "
                         "auto), or a local Ray instance without one")
+
+
+def ray_address(text: str) -> str:
+    """--ray ADDRESS: ``auto`` (the cluster this machine belongs to), ``local``, ``ray://HOST:PORT`` or
+    ``HOST:PORT``; anything else (an input given after --ray) is refused by name."""
+    import re
+
+    if re.fullmatch(r"auto|local|ray://[^\s/]+(:\d+)?|[A-Za-z0-9_.-]+:\d+", text):
+        return text
+    raise argparse.ArgumentTypeError(f"{text!r} is not a Ray address (auto, ray://HOST:PORT or HOST:PORT); put "
+                                     f"the inputs before --ray, or give --ray=ADDRESS")
+
+
+ray_address.__name__ = "Ray address"

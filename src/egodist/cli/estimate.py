@@ -27,6 +27,12 @@ EXAMPLES = """examples:
       the paper's ear-torso cue alone (the default, fused, combines every body segment)
   egodist estimate street.png --fx 721.5 --backend yolo --tiles on
       YOLO11n-pose (opt-in, AGPL-3.0) on overlapping tiles, for small far people
+  egodist estimate corpus/ --hfov 60 --jobs 4 --out people.jsonl --csv people.csv
+      four worker processes (one model each); the same files as one process writes
+  egodist estimate corpus/ --hfov 60 --jobs 4 --out people.jsonl --resume
+      continue a batch stopped by Ctrl-C, SIGTERM or a kill: finished images are skipped
+  egodist estimate /shared/corpus/ --hfov 60 --ray auto --out people.parquet
+      on the running Ray cluster (pip install 'egodist[ray]'); Parquet, one row per person (docs/scale.md)
 
 Each person gets depth_m with a 68% and 95% interval (interval68_m, interval95_m); with the fused
 method, "cues" lists every body segment measured, its depth and whether it was used.

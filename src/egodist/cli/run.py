@@ -31,6 +31,9 @@ EXAMPLES = """examples:
       the first camera, live window (q or Esc to quit; Ctrl-C also ends cleanly)
   egodist run rtsp://robot.local:8554/front --fx 525 --out live.jsonl --append
       a network stream, reopened with backoff when it drops; the log continues across runs
+  egodist run day1/*.mp4 --hfov 60 --jobs 2 --out day1.jsonl
+      a batch: one log, videos in the order given, two at a time (--resume continues a stopped one;
+      --ray runs each video as a Ray task; docs/scale.md)
   egodist run corridor.bag --out corridor.jsonl
       an RGB-D recording (or realsense, openni2): each person also gets sensor_depth_m, the depth
       image's reading at the torso point (pixel and 5x5 patch), beside the RGB estimate; with no
