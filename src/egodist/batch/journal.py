@@ -69,20 +69,20 @@ class Journal:
             self._read()
 
     def _read(self) -> None:
+        start = 0
         with open(self.path, "rb") as fh:
-            data = fh.read()
-        pos = 0
-        for raw in data.splitlines(keepends=True):
-            start, pos = pos, pos + len(raw)
-            try:
-                batch = json.loads(raw)[BATCH_KEY]
-                key = _key(batch["key"])
-            except (ValueError, KeyError, TypeError):
-                continue  # not a journal line (a hand edit): its input is processed again
-            if batch.get("run") != self.run:
-                raise JournalError(f"{self.path} was written with other settings (camera, method, model, ...) "
-                                   f"than this command's: run it without --resume to start the batch again")
-            self.entries[key] = Entry(start, len(raw), batch)
+            for raw in fh:  # line by line: a long journal is never held whole
+                here, start = start, start + len(raw)
+                try:
+                    batch = json.loads(raw)[BATCH_KEY]
+                    key = _key(batch["key"])
+                except (ValueError, KeyError, TypeError):
+                    continue  # not a journal line (a hand edit): its input is processed again
+                if batch.get("run") != self.run:
+                    raise JournalError(f"{self.path} was written with other settings (camera, method, model, ...) "
+                                       f"than this command's: run it without --resume to start the batch again")
+                batch.pop("csv", None)  # read back from the file when the outputs are written
+                self.entries[key] = Entry(here, len(raw), batch)
 
     def done(self, key: Sequence[str | None]) -> Entry | None:
         """The entry that makes this input done (same path, size and mtime; not a retry), or None."""
@@ -101,6 +101,7 @@ class Journal:
         line = head[:-1] + f', "{BATCH_KEY}": ' + json.dumps(batch, ensure_ascii=False, allow_nan=False) + "}"
         offset = self._size()  # where this line starts: a stream output reads it back from there
         self.file.write_line(line)
+        batch.pop("csv")
         self.entries[_key(key)] = Entry(offset, len(line.encode("utf-8")) + 1, batch)
 
     def _size(self) -> int:

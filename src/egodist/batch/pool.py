@@ -71,7 +71,11 @@ def _serve(conn: Connection, make: Callable[[], Any], process: str) -> None:
             conn.send(("output-error", str(exc)))
             continue
         except MemoryError:
-            result = failed(job, "out of memory while processing it")
+            conn.send(("bug", "out of memory while processing it"))
+            continue
+        except Exception as exc:  # noqa: BLE001 - a bug met on this input: named in its record, the batch goes on
+            conn.send(("bug", f"internal error: {type(exc).__name__}: {exc}"))
+            continue
         try:
             conn.send(("done", result))
         except (BrokenPipeError, OSError):
@@ -170,6 +174,8 @@ class Pool:
                 elif kind == "output-error":
                     slot.jobs.popleft()
                     raise OutputError(value)
+                elif kind == "bug":
+                    out.append(self.on_crash(slot.jobs.popleft(), value))
                 else:
                     slot.jobs.popleft()
                     out.append(value)

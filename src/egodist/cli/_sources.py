@@ -16,28 +16,6 @@ def _say(msg: object) -> None:
     print(f"egodist run: {msg}", file=sys.stderr)
 
 
-class SourceWorker:
-    """Runs sources one after the other with one model (a pool worker, a Ray task, or this process)."""
-
-    def __init__(self, base: dict, backend=None):
-        from egodist.cli._args import make_backend
-
-        self.base = base
-        self.backend = backend if backend is not None else make_backend(argparse.Namespace(**base))
-
-    def process(self, job):
-        from egodist.batch.sources import SourceDone, count_lines
-        from egodist.cli.run import run_one
-
-        args = argparse.Namespace(**self.base)
-        args.source, args.out, args.append, args.quiet = job.source, job.part, False, True
-        try:
-            status = run_one(args, self.backend)
-        except KeyboardInterrupt:
-            status = EXIT_INTERRUPTED
-        return SourceDone(job.index, status, count_lines(job.part))
-
-
 def _live(spec: str) -> bool:
     return spec.isdigit() or spec in ("realsense", "openni2") or (
         re.match(r"^[a-zA-Z][a-zA-Z0-9+.-]*://", spec) is not None and not spec.startswith("file://"))
@@ -50,7 +28,8 @@ def _record_settings(args: argparse.Namespace) -> dict:
     return {n: getattr(args, n, None) for n in names}
 
 
-def run_batch(args: argparse.Namespace) -> int:
+def run_batch(args: argparse.Namespace, worker: type) -> int:
+    """The batch; ``worker(base_args, backend=None)`` runs one source (``cli.run.SourceWorker``)."""
     from egodist.atomic import check_output, is_stream_target
     from egodist.batch.journal import settings_digest
     from egodist.batch.sources import SourceBatch, SourceDone
@@ -112,7 +91,7 @@ def run_batch(args: argparse.Namespace) -> int:
     try:
         import functools
 
-        make = functools.partial(SourceWorker, base)
+        make = functools.partial(worker, base)
         if args.ray:
             from egodist.batch.distributed import RaySources
 
@@ -123,7 +102,7 @@ def run_batch(args: argparse.Namespace) -> int:
             executor = Pool(workers, make, on_crash=lambda job, how: SourceDone(
                 job.index, 70, 0, f"{job.source}: {how}", retry=True))
         else:
-            executor = _Serial(SourceWorker(base, backend))
+            executor = _Serial(worker(base, backend))
         for d in executor.run(todo):
             batch.add(d)
             bar.update(1)
@@ -173,7 +152,7 @@ def run_batch(args: argparse.Namespace) -> int:
 
 
 class _Serial:
-    def __init__(self, worker: SourceWorker):
+    def __init__(self, worker):
         self.worker = worker
 
     def run(self, todo):

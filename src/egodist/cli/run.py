@@ -118,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
         if len(args.source) > 1 or args.jobs > 1 or args.ray or args.resume:
             from egodist.cli._sources import run_batch
 
-            return run_batch(args)
+            return run_batch(args, SourceWorker)
         args.source = args.source[0]
     return run_one(args)
 
@@ -178,6 +178,27 @@ def run_one(args: argparse.Namespace, backend=None) -> int:
     if status is not None:
         return status
     return _exit_status(stats)
+
+
+class SourceWorker:
+    """Runs sources one after the other with one model (a pool worker, a Ray task, or this process)."""
+
+    def __init__(self, base: dict, backend=None):
+        self.base = base
+        self.backend = backend if backend is not None else make_backend(argparse.Namespace(**base))
+
+    def process(self, job):
+        from egodist.batch.sources import SourceDone, count_lines
+
+        args = argparse.Namespace(**self.base)
+        args.source, args.out, args.append, args.quiet = job.source, job.part, False, True
+        try:
+            status = run_one(args, self.backend)
+        except KeyboardInterrupt:
+            from egodist.errors import EXIT_INTERRUPTED
+
+            status = EXIT_INTERRUPTED
+        return SourceDone(job.index, status, count_lines(job.part))
 
 
 class _Refused(Exception):
