@@ -30,6 +30,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from egodist.batch.distributed import RAY_BATCH
 from egodist.batch.work import ImageJob, ImageSettings, ImageWorker
 from egodist.camera import HfovCamera
 from egodist.eval import data_root
@@ -192,7 +193,7 @@ def main(argv=None) -> int:
     if have_ray:
         import ray
 
-        from egodist.batch.distributed import RAY_BATCH, connect
+        from egodist.batch.distributed import connect
 
         t0 = time.perf_counter()
         connect("local", num_cpus=c)
@@ -220,17 +221,23 @@ def main(argv=None) -> int:
         walls_cmd[name] = command(["estimate", str(tmp), "--hfov", "60", "--quiet", "--out", str(out), *extra])
         print(f"  egodist estimate {n} images {name:<16} {walls_cmd[name]:6.1f} s  ({n / walls_cmd[name]:5.1f} img/s)")
 
-    machine_rate = max(best.values())
     frames = CORPUS_HOURS * 3600 * CORPUS_FPS
     overhead = ray_info.get("overhead_per_batch_s", 0.0)
-    print(f"\nprojected: {CORPUS_HOURS} h of {CORPUS_FPS} fps video = {frames / 1e6:.1f} M frames at "
-          f"{1000 / machine_rate:.1f} ms per frame per machine ({machine_rate:.1f} frames/s), Ray's per-batch "
-          f"overhead {1000 * overhead:.1f} ms per {RAY_BATCH} frames")
-    projection = {}
-    for machines in (1, 10, 50, 100):
-        hours = (frames / machine_rate + frames / RAY_BATCH * overhead / c) / machines / 3600
-        projection[machines] = hours
-        print(f"  {machines:>4} machines like this one: {hours:8.1f} h")
+    local_rate = max(v for k, v in best.items() if not k.startswith("--ray"))
+    rates = {"one process or --jobs": (local_rate, 0.0)}
+    ray_rates = [v for k, v in best.items() if k.startswith("--ray")]
+    if ray_rates:
+        rates["--ray"] = (ray_rates[0], overhead)
+    print(f"\nprojected: {CORPUS_HOURS} h of {CORPUS_FPS} fps video = {frames / 1e6:.1f} M frames; Ray's overhead "
+          f"{1000 * overhead:.1f} ms per batch of {RAY_BATCH} frames and actor")
+    projection: dict[str, dict[int, float]] = {}
+    for label, (rate, per_batch) in rates.items():
+        projection[label] = {}
+        print(f"  {label}: {1000 / rate:.1f} ms per frame per machine ({rate:.1f} frames/s)")
+        for machines in (1, 10, 50, 100):
+            hours = (frames / rate + frames / RAY_BATCH * per_batch / c) / machines / 3600
+            projection[label][machines] = hours
+            print(f"    {machines:>4} machines like this one: {hours:8.1f} h")
     print(f"\nload average {os.getloadavg()[0]:.1f} at the end")
     if a.json:
         Path(a.json).write_text(json.dumps({"images": n, "cores": c, "img_s": best, "fixed_s": fixed,
