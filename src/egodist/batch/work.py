@@ -28,7 +28,7 @@ class ImageSettings:
     image_size: tuple[int, int] | None = None
     scene: bool = False
     camera_height: float | None = None
-    pitch: float = 0.0
+    pitch: float | None = None  # --pitch: the distances' and the scene's; None = the camera's own, else level
     annotate: str | None = None
     plot_dir: str | None = None
     summaries: bool = True
@@ -82,7 +82,8 @@ class ImageWorker:
         self.settings = settings
         if backend is None and settings.backend is not None:
             backend = settings.backend.build()
-        self.estimator = Estimator(settings.camera, backend, method=settings.method, min_score=settings.min_score)
+        self.estimator = Estimator(settings.camera, backend, method=settings.method, min_score=settings.min_score,
+                                   pitch_deg=settings.pitch)
 
     def process(self, job: ImageJob) -> Done:
         from egodist.output.writers import finite_or_none
@@ -107,7 +108,7 @@ def with_scene(result: ImageResult, settings: ImageSettings, stem: str) -> Image
     from egodist.errors import OutputError
 
     try:
-        attach_scene(result, settings.camera_height, settings.pitch, settings.min_score,
+        attach_scene(result, settings.camera_height, scene_pitch(settings.pitch, result.camera), settings.min_score,
                      plot_dir=settings.plot_dir, stem=stem)
     except (CameraError, ValueError) as exc:
         result.error = f"{result.path}: {exc}"
@@ -117,6 +118,15 @@ def with_scene(result: ImageResult, settings: ImageSettings, stem: str) -> Image
         name = str(result.path)
         return ImageResult(name, None, None, error=f"{name}: internal error: {type(exc).__name__}: {exc}")
     return result
+
+
+def scene_pitch(pitch: float | None, camera=None) -> float:
+    """The pitch the scene uses: --pitch, else the camera's own (a profile's), else 0 (level); as
+    ``egodist.cli._args.scene_pitch``."""
+    if pitch is not None:
+        return float(pitch)
+    own = getattr(camera, "pitch_deg", None)
+    return 0.0 if own is None else float(own)
 
 
 def attach_scene(result, camera_height_m, pitch_deg, min_score=0.2, plot_dir=None, stem=None):

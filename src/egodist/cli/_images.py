@@ -108,7 +108,7 @@ def process_images(args: argparse.Namespace, prog: str, *, scene: bool, plot_dir
         err(exc)
         return EXIT_USAGE
     settings = ImageSettings(camera, spec, args.method, args.min_score, size, scene=scene,
-                             camera_height=getattr(args, "camera_height", None), pitch=getattr(args, "pitch", 0.0),
+                             camera_height=getattr(args, "camera_height", None), pitch=getattr(args, "pitch", None),
                              annotate=args.annotate, plot_dir=plot_dir, summaries=not args.quiet)
     todo_all = [ImageJob(i, None if im is None else str(im), None if kp is None else str(kp), stem)
                 for i, ((im, kp), stem) in enumerate(zip(jobs, stems, strict=True))]

@@ -16,6 +16,7 @@ import numpy as np
 from egodist.camera import EAR_TORSO_LENGTH_M, CameraModel
 from egodist.distance import priors as P
 from egodist.distance.measure import DEFAULT_MIN_SCORE, best_ear
+from egodist.distance.posture import LEG_CUES, TORSO_CUES, PostureResult
 from egodist.pose.base import KP, Pose
 
 # Straight-line / path length from head to ankles needed to call a body "standing straight".
@@ -37,6 +38,9 @@ class Cue:
     length_m: float  # prior length used (may differ from prior.length_m: view correction)
     extra_log_sd: float = 0.0
     note: str = ""
+    refused: str = ""  # why the posture rules this cue out (it is reported, not combined)
+    depth_offset_m: float = 0.0  # how far in depth the segment may lie from the torso point (a seated person's legs)
+    depth_shift_m: float = 0.0  # how much deeper the torso point is than the segment (a seated person's shank)
 
 
 def focal_lengths(camera: CameraModel) -> tuple[float, float]:
@@ -63,8 +67,9 @@ class _Points:
         return got or None
 
 
-def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> list[Cue]:
-    """Every segment cue this pose allows (pixels of the original image)."""
+def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: PostureResult | None = None) -> list[Cue]:
+    """Every segment cue this pose allows (pixels of the original image, or of its level view).
+    With a ``posture`` (egodist.distance.posture) the cues are gated by it (``apply_posture``)."""
     pts = _Points(pose, min_score)
     cues: list[Cue] = []
 
@@ -151,7 +156,70 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> list[Cue]:
                           for n in ("hip_knee", "knee_ankle")) if "shoulder_hip" in scale else False
             if path > 0 and straight / path >= STRAIGHTNESS and legs_ok:
                 add("ear_ankle", head, ankles, extra=extra, note=f"straightness {straight / path:.2f}")
-    return cues
+    return cues if posture is None else apply_posture(cues, posture)
+
+
+def apply_posture(cues: list[Cue], posture: PostureResult) -> list[Cue]:
+    """The cues with the posture's verdicts (docs/accuracy.md#posture).
+
+    Seated, crouching or bending: the standing height is refused. Seated or crouching: so is a thigh
+    or shank shorter than LEG_RATIO_MIN of its length at the torso's scale (turned toward the camera,
+    or folded); a leg seen at full length still measures its length, but not at the torso point's
+    depth. A seated person's level thigh runs in depth by what its image length does not show, so
+    the shank is moved back to the hips' depth (``depth_shift_m``) with half of that as its SD
+    (``depth_offset_m``); a crouching person's legs may lie a thigh length either way. Bending: the
+    torso cues get the posture's extra log-SD, and a torso bent toward (face seen) or away from the
+    camera puts the torso point that much nearer or farther than the legs."""
+    if posture.posture not in ("seated", "crouching", "bending"):
+        return cues
+    # The torso's scale (pixels per metre): shoulder-hip, the longest and surest torso segment, else the others.
+    by_name = {c.name: c for c in cues}
+    ref = next((by_name[n] for n in ("shoulder_hip", "ear_hip", "ear_torso") if n in by_name), None)
+    scale = None if ref is None else ref.length_px / ref.length_m
+    # A seated person's thigh lies level: the part of it not seen across the image runs in depth, so
+    # the knees (and shanks) are that much nearer than the hips when the person faces the camera,
+    # farther when not. Its length in the image at the torso's scale gives that part.
+    thigh = by_name.get("hip_knee")
+    thigh_m = P.PRIORS["hip_knee"].length_m
+    reach = None
+    if posture.posture == "seated" and thigh is not None and scale is not None:
+        r = min(thigh.length_px / thigh.length_m / scale, 1.0)
+        reach = thigh_m * math.sqrt(1.0 - r * r)
+    # A torso bent out of the image plane (shortened against straight legs, by ratio = cos of the
+    # bend) moves the torso point off the legs in depth by the torso's length times its sine.
+    lean = None
+    ratio = posture.evidence.get("torso_leg_ratio")
+    if posture.posture == "bending" and ratio is not None:
+        lean = P.PRIORS["shoulder_hip"].length_m * math.sqrt(1.0 - min(float(ratio), 1.0) ** 2)
+    out = []
+    for c in cues:
+        if c.name == "ear_ankle":  # a body folded or bent is not its standing height
+            c.refused = f"refused: {posture.posture}, not a standing height"
+        elif c.name in LEG_CUES and not posture.upright_legs:
+            if scale is None:
+                c.refused = f"refused: {posture.posture}, leg direction unknown (no torso to compare)"
+            elif (r := c.length_px / c.length_m / scale) < LEG_RATIO_MIN:
+                c.refused = f"refused: {posture.posture}, {r:.2f} of its length at the torso's scale (foreshortened)"
+            elif reach is not None:
+                # The shank hangs from the knee (all of the reach); the thigh's middle is half-way.
+                part = reach if c.name == "knee_ankle" else 0.5 * reach
+                c.depth_shift_m = part if posture.facing_camera else -part
+                c.depth_offset_m = 0.5 * part + 0.05  # the reach's own uncertainty, and the hips' depth
+                c.note = (c.note + "; " if c.note else "") + (
+                    f"seated: {part:.2f} m {'nearer' if posture.facing_camera else 'farther'} than the hips")
+            else:
+                c.depth_offset_m = thigh_m
+                c.note = (c.note + "; " if c.note else "") + f"{posture.posture}: may lie a thigh nearer or farther"
+        elif c.name in ("hip_knee", "knee_ankle") and lean:
+            c.depth_shift_m = -lean if posture.facing_camera else lean
+            c.depth_offset_m = 0.5 * lean + 0.05
+            c.note = (c.note + "; " if c.note else "") + (
+                f"bent torso: {lean:.2f} m {'nearer' if posture.facing_camera else 'farther'} than the legs")
+        if c.name in TORSO_CUES and posture.bend_log_sd > 0:
+            c.extra_log_sd = math.hypot(c.extra_log_sd, posture.bend_log_sd)
+            c.note = (c.note + "; " if c.note else "") + f"bent torso: +{posture.bend_log_sd:.2f} log-SD"
+        out.append(c)
+    return out
 
 
 def cue_covariance(cues: list[Cue], keypoint_sd_px: np.ndarray) -> np.ndarray:

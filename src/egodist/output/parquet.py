@@ -1,5 +1,5 @@
 """Parquet result files (``--out results.parquet``): one row per person, the CSV's columns with
-types (numbers as float64 or int64, text as strings, an empty CSV cell as null), which pandas,
+types (numbers as float64 or int64, the others strings, an empty CSV cell as null), which pandas,
 Polars, Spark and DuckDB read directly. Needs pyarrow (``pip install 'egodist[parquet]'``, also in
 the ``ray`` extra); written whole through a temporary file and a rename, as every egodist file."""
 
@@ -17,7 +17,11 @@ from egodist.results import CSV_COLUMNS
 
 PARQUET_SUFFIXES = (".parquet", ".pq")
 INT_COLUMNS = frozenset({"person", "torso_column"})
-TEXT_COLUMNS = frozenset({"image", "ear_side", "torso_source", "method", "reason", "camera_source"})
+# Numbers as float64; every other column (names, reasons, posture...) a string, so that a column the
+# CSV gains later is kept as it is written rather than refused.
+FLOAT_COLUMNS = frozenset({"score", "box_x1", "box_y1", "box_x2", "box_y2", "ear_x", "ear_y", "torso_x", "torso_y",
+                           "d_et_px", "depth_m", "depth_lo68_m", "depth_hi68_m", "depth_lo95_m", "depth_hi95_m",
+                           "range_m", "bearing_deg"})
 ROW_GROUP = 50_000  # rows per row group: bounded memory on a large corpus
 
 
@@ -40,7 +44,7 @@ def _schema(columns: Sequence[str]):
     def kind(c: str):
         if c in INT_COLUMNS:
             return pa.int64()
-        return pa.string() if c in TEXT_COLUMNS else pa.float64()
+        return pa.float64() if c in FLOAT_COLUMNS else pa.string()
 
     return pa.schema([(c, kind(c)) for c in columns])
 
@@ -48,9 +52,9 @@ def _schema(columns: Sequence[str]):
 def _cell(value: Any, column: str) -> Any:
     if value is None or value == "":
         return None
-    if column in TEXT_COLUMNS:
-        return str(value)
-    return int(value) if column in INT_COLUMNS else float(value)
+    if column in INT_COLUMNS:
+        return int(value)
+    return float(value) if column in FLOAT_COLUMNS else str(value)
 
 
 def write_parquet(path: str | os.PathLike, rows: Iterable[Sequence[Any]], columns: Sequence[str] = CSV_COLUMNS) -> int:
