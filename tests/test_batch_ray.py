@@ -41,3 +41,36 @@ def test_ray_runs_each_source_as_a_task_and_joins_them_in_order(videos, tmp_path
     out = tmp_path / "batch.jsonl"
     cli("run", *paths, *kit.FAST, "--ray", "--out", out).check(0)
     assert out.read_bytes() == serial and leftovers(tmp_path) == []
+
+
+def test_a_signal_stops_a_ray_batch_keeping_its_records_and_resume_completes_it(forty, tmp_path, cli, monkeypatch):
+    """Ray's driver takes SIGTERM for itself, and a Ctrl-C that comes while Ray Data waits for a batch
+    can end its iteration as if the data were done: the command's own handlers must still stop the
+    batch, keep what arrived, and say how to continue."""
+    import os
+    import signal
+    import threading
+
+    from egodist.batch import distributed
+
+    folder, serial, _ = forty
+    out = tmp_path / "o.jsonl"
+    real_run = distributed.RayImages.run
+
+    def ctrl_c() -> None:  # only while the command's handler is in place (never into pytest itself)
+        if getattr(signal.getsignal(signal.SIGINT), "__qualname__", "").startswith("_stop_on_signals"):
+            os.kill(os.getpid(), signal.SIGINT)
+
+    def run(self, todo):  # Ctrl-C a second in: Ray is starting its actors, the command waits on it
+        threading.Timer(1.0, ctrl_c).start()
+        yield from real_run(self, todo)
+
+    monkeypatch.setattr(distributed.RayImages, "run", run)
+    r = cli("estimate", folder, *kit.FAST, "--ray", "--out", out).check(130)
+    kept = kit.whole_lines(tmp_path / "o.jsonl.partial")
+    assert len({x["image"] for x in kept}) == len(kept) <= 40 and not out.exists()
+    assert "--resume" in r.err and f"the {len(kept)} finished records are kept" in r.err
+    monkeypatch.undo()
+    r = cli("estimate", folder, *kit.FAST, "--ray", "--out", out, "--resume").check(1)
+    assert f"resuming: {len(kept)} of 40 inputs already done" in r.err
+    assert out.read_bytes() == serial and leftovers(tmp_path) == []

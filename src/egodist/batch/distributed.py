@@ -14,6 +14,8 @@ import dataclasses
 import json
 import logging
 import math
+import signal
+import threading
 from collections.abc import Iterator
 from typing import Any
 
@@ -86,6 +88,27 @@ class _ImageActor:
         return {"done": out}
 
 
+@contextlib.contextmanager
+def _stop_on_signals():
+    """Ctrl-C and SIGTERM set the event the loop checks between batches. Ray's driver would otherwise
+    keep them from the command: it replaces the SIGTERM handler (ray.init), and a KeyboardInterrupt
+    raised while Ray Data waits for a batch can end the iteration as if the data were done."""
+    stop = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+
+    def handler(_signum, _frame):
+        stop.set()
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
 def actor_class(base: type, settings: Any) -> type:
     """``base`` with its settings built in: Ray ships the class (cloudpickle, by value) rather than
     keeping constructor arguments in its object store, which an actor restart could not find again."""
@@ -105,8 +128,9 @@ def map_with_actors(ds, cls, *, size: int, actors: int, num_cpus: float):
 
     import ray.data
 
-    common = dict(batch_size=size, batch_format="numpy",
-                  compute=ray.data.ActorPoolStrategy(size=actors), num_cpus=num_cpus)
+    # one batch in flight per actor: what an actor has is its current batch, not a queue of them
+    pool = ray.data.ActorPoolStrategy(size=actors, max_tasks_in_flight_per_actor=1)
+    common = dict(batch_size=size, batch_format="numpy", compute=pool, num_cpus=num_cpus)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # Ray 2.5x-2.6x: the remote args are deprecated, not yet replaced
         try:
@@ -145,9 +169,14 @@ class RayImages:
         ds = map_with_actors(ds, actor_class(_ImageActor, self.settings), size=size,
                              actors=min(self.actors, math.ceil(len(items) / size)), num_cpus=self.threads)
         try:
-            for batch in ds.iter_batches(batch_size=None, batch_format="numpy"):
-                for text in batch["done"]:
-                    yield Done(**json.loads(str(text)))
+            with _stop_on_signals() as stop:
+                for batch in ds.iter_batches(batch_size=None, batch_format="numpy"):
+                    for text in batch["done"]:
+                        yield Done(**json.loads(str(text)))
+                    if stop.is_set():
+                        raise KeyboardInterrupt
+                if stop.is_set():
+                    raise KeyboardInterrupt
         except (KeyboardInterrupt, GeneratorExit):
             raise
         except Exception as exc:  # noqa: BLE001 - a batch that failed on the cluster after Ray's retries
@@ -194,31 +223,38 @@ class RaySources:
         self.threads = threads
 
     def run(self, todo: list) -> Iterator[Any]:
-        import zlib
-
         ray = self.ray
         task = ray.remote(_run_source).options(num_cpus=self.threads, max_retries=ACTOR_RESTARTS)
         pending = {task.remote(self.make, job): job for job in todo}
         try:
-            while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
-                for ref in ready:
-                    job = pending.pop(ref)
-                    try:
-                        done, data = ray.get(ref)
-                    except Exception as exc:  # noqa: BLE001 - the task failed after Ray's retries
-                        from egodist.batch.sources import SourceDone
-
-                        yield SourceDone(job.index, 70, 0, f"{job.source}: the Ray task failed: "
-                                                           f"{type(exc).__name__}", retry=True)
-                        continue
-                    with open(job.part, "wb") as fh:
-                        fh.write(zlib.decompress(data))
-                    yield done
+            with _stop_on_signals() as stop:
+                yield from self._wait(pending, stop)
         finally:
             for ref in pending:
                 with contextlib.suppress(Exception):
                     ray.cancel(ref, force=True)
+
+    def _wait(self, pending: dict, stop: threading.Event) -> Iterator[Any]:
+        """Each task's result as it ends (its part written here); KeyboardInterrupt on a stop."""
+        import zlib
+
+        from egodist.batch.sources import SourceDone
+
+        while pending:
+            if stop.is_set():
+                raise KeyboardInterrupt
+            ready, _ = self.ray.wait(list(pending), num_returns=1, timeout=1.0)
+            for ref in ready:
+                job = pending.pop(ref)
+                try:
+                    done, data = self.ray.get(ref)
+                except Exception as exc:  # noqa: BLE001 - the task failed after Ray's retries
+                    yield SourceDone(job.index, 70, 0, f"{job.source}: the Ray task failed: {type(exc).__name__}",
+                                     retry=True)
+                    continue
+                with open(job.part, "wb") as fh:
+                    fh.write(zlib.decompress(data))
+                yield done
 
     def drain(self) -> list:
         return []
