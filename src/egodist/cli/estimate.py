@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from egodist.cli._args import add_camera_arguments, add_input_arguments, add_pose_arguments, add_scene_arguments
+from egodist.cli._args import (
+    add_batch_arguments,
+    add_camera_arguments,
+    add_input_arguments,
+    add_pose_arguments,
+    add_scene_arguments,
+)
 
 EXAMPLES = """examples:
   egodist estimate photo.jpg --hfov 60
@@ -21,6 +27,12 @@ EXAMPLES = """examples:
       the paper's ear-torso cue alone (the default, fused, combines every body segment)
   egodist estimate street.png --fx 721.5 --backend yolo --tiles on
       YOLO11n-pose (opt-in, AGPL-3.0) on overlapping tiles, for small far people
+  egodist estimate corpus/ --hfov 60 --jobs 4 --out people.jsonl --csv people.csv
+      four worker processes (one model each); the same files as one process writes
+  egodist estimate corpus/ --hfov 60 --jobs 4 --out people.jsonl --resume
+      continue a batch stopped by Ctrl-C, SIGTERM or a kill: finished images are skipped
+  egodist estimate /shared/corpus/ --hfov 60 --ray auto --out people.parquet
+      on the running Ray cluster (pip install 'egodist[ray]'); Parquet, one row per person (docs/scale.md)
 
 Each person gets depth_m with a 68% and 95% interval (interval68_m, interval95_m); with the fused
 method, "cues" lists every body segment measured, its depth and whether it was used.
@@ -53,6 +65,7 @@ def register(sub) -> argparse.ArgumentParser:
                         "with --annotate also a bird's-eye PNG (see 'egodist scene')")
     add_scene_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
+    add_batch_arguments(p, "image")
     p.set_defaults(func=run)
     return p
 
