@@ -262,7 +262,7 @@ def test_human36m_real_poses_pitch_and_posture(shared_data, movenet):
     """MoveNet on the four real Human3.6M frames, as the benchmark runs them: S5 (on the floor,
     leaning back, a leg raised) reads seated, her standing height is not used and her torso cues are
     widened; the standing three read standing; giving each camera's pitch brings the three standing
-    people nearer (docs/accuracy.md: MARE 7.5% -> 5.6%, S5 +11% -> +10%; before posture +16%)."""
+    people nearer (docs/accuracy.md: MARE 6.9% -> 5.1%, S5 +8.8% -> +8.0%; before posture +16%)."""
     from egodist.eval.h36m import read_h36m
     from egodist.sources.images import read_image
 

@@ -189,14 +189,16 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
                                 population, offsets=view[used], scale_log_sd=camera.focal_log_sd,
                                 person_extra=offset[used] ** 2)
     # Foreshortening only makes cues read far. When the cues disagree beyond what their noise and
-    # proportions explain (their chi-square above its mean + 2 SD), some are shortened: the robust
-    # median's lean towards near (against the cues' weighted mean) then moves the posterior too.
-    # Cues that agree (a person standing straight) get no lean: it would bias them near.
+    # proportions explain (their chi-square above its mean + 2 SD), or the posture says the body is
+    # folded, some are shortened: the robust median's lean towards near (against the cues' weighted
+    # mean) then moves the posterior too. A person standing straight, whose cues agree, gets no
+    # lean: it would bias them near.
     w = 1.0 / sd[used] ** 2
     mean_y = float(w @ y[used]) / float(w.sum())
     chi2 = float(w @ (y[used] - mean_y) ** 2)
     dof = len(used) - 1
-    if dof > 0 and chi2 > dof + 2.0 * math.sqrt(2.0 * dof) and med0 < mean_y:
+    folded = posture.posture in ("seated", "crouching", "bending")
+    if dof > 0 and (chi2 > dof + 2.0 * math.sqrt(2.0 * dof) or folded) and med0 < mean_y:
         post = post.shifted(med0 - mean_y)
     med = post.quantile(0.5)
     i68 = (post.quantile(0.1587), post.quantile(0.8413))
