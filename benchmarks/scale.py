@@ -36,18 +36,12 @@ from egodist.camera import HfovCamera
 from egodist.eval import data_root
 from egodist.pose.spec import BackendSpec, cores
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from speed import letterbox  # noqa: E402  (the speed benchmark's 640x480 frames)
+
 REPO = Path(__file__).resolve().parents[1]
 PHOTO = REPO / "examples" / "data" / "astronaut.jpg"
 CORPUS_HOURS, CORPUS_FPS = 100, 30
-
-
-def letterbox(img: np.ndarray, w: int = 640, h: int = 480) -> np.ndarray:
-    s = min(w / img.shape[1], h / img.shape[0])
-    small = cv2.resize(img, (int(img.shape[1] * s), int(img.shape[0] * s)), interpolation=cv2.INTER_AREA)
-    out = np.zeros((h, w, 3), np.uint8)
-    y, x = (h - small.shape[0]) // 2, (w - small.shape[1]) // 2
-    out[y:y + small.shape[0], x:x + small.shape[1]] = small
-    return out
 
 
 def make_images(folder: Path, n: int) -> list[Path]:

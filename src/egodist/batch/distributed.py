@@ -144,13 +144,30 @@ def batch_size(n: int, actors: int, preferred: int = RAY_BATCH) -> int:
     return max(1, min(preferred, math.ceil(n / max(1, actors))))
 
 
-class RayImages:
+class _RayExecutor:
+    """What both Ray executors share: the connection (a local instance started here is also shut
+    down here), nothing left to drain (Ray hands results over as they finish), and ``close``."""
+
+    def __init__(self, address: str | None, num_cpus: int | None):
+        self.ray = import_ray()
+        self.owned = connect(address, num_cpus=num_cpus)
+
+    def drain(self) -> list:
+        return []
+
+    def close(self) -> None:
+        if self.owned:
+            with contextlib.suppress(Exception):
+                self.ray.shutdown()
+            self.owned = False
+
+
+class RayImages(_RayExecutor):
     """An image batch on Ray Data (see the module doc); ``run(todo)`` yields each input's Done."""
 
     def __init__(self, settings: ImageSettings, address: str | None, *, num_cpus: int | None = None,
                  actors: int | None = None, preferred_batch: int = RAY_BATCH):
-        self.ray = import_ray()
-        self.owned = connect(address, num_cpus=num_cpus)
+        super().__init__(address, num_cpus)
         _quiet_ray_data()
         self.settings = settings
         self.threads = (settings.backend.threads if settings.backend is not None else None) or 1
@@ -183,14 +200,6 @@ class RayImages:
             raise RayError(f"Ray: the batch failed on the cluster: {type(exc).__name__}: "
                            f"{str(exc).splitlines()[0] if str(exc) else ''}") from None
 
-    def drain(self) -> list[Done]:
-        return []
-
-    def close(self) -> None:
-        if self.owned:
-            with contextlib.suppress(Exception):
-                self.ray.shutdown()
-            self.owned = False
 
 
 def _run_source(make, job):
@@ -212,13 +221,12 @@ def _run_source(make, job):
     return done, zlib.compress(data, 3)
 
 
-class RaySources:
+class RaySources(_RayExecutor):
     """A batch of sources on Ray, one task each (``make()`` builds the worker: one model per task);
     ``run(todo)`` yields each source's result as its task ends, its part written here."""
 
     def __init__(self, make, address: str | None, *, threads: int = 1, num_cpus: int | None = None):
-        self.ray = import_ray()
-        self.owned = connect(address, num_cpus=num_cpus)
+        super().__init__(address, num_cpus)
         self.make = make
         self.threads = threads
 
@@ -256,11 +264,3 @@ class RaySources:
                     fh.write(zlib.decompress(data))
                 yield done
 
-    def drain(self) -> list:
-        return []
-
-    def close(self) -> None:
-        if self.owned:
-            with contextlib.suppress(Exception):
-                self.ray.shutdown()
-            self.owned = False

@@ -174,3 +174,21 @@ def identity(path: str | os.PathLike | None) -> list[int] | None:
     except OSError:
         return None
     return [st.st_size, st.st_mtime_ns]
+
+
+class SerialExecutor:
+    """A batch in this process, one input after the other: the executor interface of ``Pool`` and the
+    Ray executors (``run``, ``drain``, ``close``) for ``--jobs 1``."""
+
+    def __init__(self, worker):
+        self.worker = worker
+
+    def run(self, todo):
+        for job in todo:
+            yield self.worker.process(job)
+
+    def drain(self) -> list:
+        return []
+
+    def close(self) -> None:
+        pass

@@ -208,26 +208,9 @@ def _executor(args: argparse.Namespace, settings, backend, workers: int):
         from egodist.batch.pool import image_pool
 
         return image_pool(settings, workers)
-    from egodist.batch.work import ImageWorker
+    from egodist.batch.work import ImageWorker, SerialExecutor
 
-    return _Serial(ImageWorker(settings, backend))
-
-
-class _Serial:
-    """The batch in this process, one input after the other."""
-
-    def __init__(self, worker):
-        self.worker = worker
-
-    def run(self, todo):
-        for job in todo:
-            yield self.worker.process(job)
-
-    def drain(self) -> list:
-        return []
-
-    def close(self) -> None:
-        pass
+    return SerialExecutor(ImageWorker(settings, backend))
 
 
 def _no_camera(jobs) -> str | None:

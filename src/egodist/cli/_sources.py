@@ -102,7 +102,9 @@ def run_batch(args: argparse.Namespace, worker: type) -> int:
             executor = Pool(workers, make, on_crash=lambda job, how: SourceDone(
                 job.index, 70, 0, f"{job.source}: {how}", retry=True))
         else:
-            executor = _Serial(worker(base, backend))
+            from egodist.batch.work import SerialExecutor
+
+            executor = SerialExecutor(worker(base, backend))
         for d in executor.run(todo):
             batch.add(d)
             bar.update(1)
@@ -150,17 +152,3 @@ def run_batch(args: argparse.Namespace, worker: type) -> int:
         return EXIT_SOME_FAILED
     return 0
 
-
-class _Serial:
-    def __init__(self, worker):
-        self.worker = worker
-
-    def run(self, todo):
-        for job in todo:
-            yield self.worker.process(job)
-
-    def drain(self) -> list:
-        return []
-
-    def close(self) -> None:
-        pass

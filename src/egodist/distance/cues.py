@@ -59,7 +59,8 @@ class _Points:
         return all(self.ok[KP[n]] for n in names)
 
     def mid(self, idx: tuple[int, ...]) -> np.ndarray:
-        return self.xy[list(idx)].mean(axis=0)
+        # sum / n is what mean computes, without its overhead (this runs ~25 times per pose).
+        return self.xy[list(idx)].sum(axis=0) / len(idx)
 
     def pair(self, left: str, right: str) -> tuple[int, ...] | None:
         """Both sides when both are seen, else the one seen."""
@@ -231,6 +232,14 @@ def apply_posture(cues: list[Cue], posture: PostureResult) -> list[Cue]:
             c.note = (c.note + "; " if c.note else "") + f"bent torso: +{posture.bend_log_sd:.2f} log-SD"
         out.append(c)
     return out
+
+
+def legs_seen_on_both_sides(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> bool:
+    """Whether a thigh or a shank is seen on both sides: the only case in which ``measure_cues``
+    depends on ``noise_px``."""
+    ok = pose.visible(min_score)
+    return any(all(ok[KP[f"{side}_{a}"]] and ok[KP[f"{side}_{b}"]] for side in ("left", "right"))
+               for a, b in (("hip", "knee"), ("knee", "ankle")))
 
 
 def cue_covariance(cues: list[Cue], keypoint_sd_px: np.ndarray) -> np.ndarray:

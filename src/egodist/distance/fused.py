@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.special import erfc, erfcx
 
 from egodist.camera import CameraModel
 from egodist.distance import priors as P
@@ -38,6 +39,7 @@ from egodist.distance.cues import (
     focal_along,
     focal_lengths,
     keypoint_sd_px,
+    legs_seen_on_both_sides,
     measure_cues,
 )
 from egodist.distance.estimate import DistanceEstimate
@@ -79,8 +81,6 @@ def _emg_pdf(r: np.ndarray, sd: np.ndarray, scale: float) -> np.ndarray:
 
     0.5 lam exp(lam^2 sd^2 / 2 - lam r) erfc(a), a = (lam sd^2 - r) / (sd sqrt 2); for a >= 0 the same
     as 0.5 lam exp(-r^2 / 2 sd^2) erfcx(a), which does not overflow when r is far on the near side."""
-    from scipy.special import erfc, erfcx
-
     lam = 1.0 / scale
     arg = (lam * sd * sd - r) / (sd * math.sqrt(2.0))
     with np.errstate(over="ignore", invalid="ignore", under="ignore"):
@@ -151,7 +151,9 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     rough = float(np.median([c.length_m * focal_along(c.direction, fx, fy) / c.length_px for c in cues]))
     rough_noise = keypoint_sd_px(rough, f, camera.image_size)
     posture = classify(seen, min_score, rough_noise)
-    cues = apply_posture(measure_cues(seen, min_score, noise_px=rough_noise * noise_scale), posture)
+    if legs_seen_on_both_sides(seen, min_score):  # the legs' choice of sides needs the noise: measure again
+        cues = measure_cues(seen, min_score, noise_px=rough_noise * noise_scale)
+    cues = apply_posture(cues, posture)
     keep = [i for i, c in enumerate(cues) if not c.refused]
     if not keep:
         return None, cues

@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 
 from egodist.camera import EAR_TORSO_LENGTH_M, EAR_TORSO_LENGTH_SD_M, CameraModel
+from egodist.distance.cues import focal_lengths, keypoint_sd_px
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.intervals import log_intervals, log_sd_of_cv, upper_sd_m
 from egodist.distance.measure import DEFAULT_MIN_SCORE, measure_ear_torso
 from egodist.distance.population import ADULTS, SEGMENTS
-from egodist.pose.base import Pose
+from egodist.pose.base import KP, Pose
 
 # Relative SD (a linear CV) of the paper's cue from body size alone: ANSUR II ear-torso length, 10.4%.
 PAPER_RELATIVE_SD = EAR_TORSO_LENGTH_SD_M / EAR_TORSO_LENGTH_M
@@ -33,9 +34,6 @@ VIEW_LOG_SD = 0.023
 
 def _d_et_noise_px(et, depth: float, camera: CameraModel) -> float:
     """SD (pixels) of D_et from the ear's and the torso point's noise along the ear-torso line."""
-    from egodist.distance.cues import focal_lengths, keypoint_sd_px
-    from egodist.pose.base import KP
-
     fx, fy = focal_lengths(camera)
     sd = keypoint_sd_px(depth, math.sqrt(fx * fy), camera.image_size)
     ear = sd[KP[f"{et.ear_side}_ear"]]
