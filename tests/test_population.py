@@ -87,8 +87,9 @@ def test_population_alone_the_intervals_cover_at_least_nominal():
 def test_with_the_assumed_keypoint_noise_both_methods_cover_near_nominal():
     # 2000 real people standing as people do (knees and hips flexed up to 15-20 degrees), 2-10 m,
     # yaw +-60, below a camera pitched 0-20 degrees (given), keypoint noise at the level each
-    # method assumes. Measured (docs/accuracy.md "Population draws"): fused 64% / 92%, paper
-    # 63% / 95%; the goal, +-3 points of nominal, is not quite met at the 68% level.
+    # method assumes. Measured (docs/accuracy.md "Population draws"): fused 66.5% / 94.0%, paper
+    # 63.4% / 94.3%; the goal, +-3 points of nominal, holds for the fused method; the paper's
+    # 2D ear-torso reads ~8% near (the ear beside the neck), 1.6 points short of it at 68%.
     from egodist.distance.methods import METHODS
     from postures import POSTURE_MAKERS, pitched
 
@@ -110,7 +111,7 @@ def test_with_the_assumed_keypoint_noise_both_methods_cover_near_nominal():
     f68, f95 = np.mean(hits["fused"], axis=0)
     p68, p95 = np.mean(hits["paper"], axis=0)
     assert len(hits["fused"]) == 2000 and len(hits["paper"]) > 1950
-    assert 0.62 <= f68 <= 0.71 and 0.91 <= f95 <= 0.98
+    assert 0.65 <= f68 <= 0.71 and 0.92 <= f95 <= 0.98
     assert 0.58 <= p68 <= 0.71 and 0.92 <= p95 <= 0.98
 
 

@@ -163,12 +163,27 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: Post
             straight = float(np.hypot(*(chain[0] - chain[-1])))
             # ... and legs not foreshortened against the torso (a seated person facing the camera
             # has a straight image path, but thighs that all but vanish).
-            scale = {c.name: c.length_px / c.length_m for c in cues}
-            legs_ok = all(scale.get(n, 0.0) >= LEG_RATIO_MIN * scale["shoulder_hip"]
-                          for n in ("hip_knee", "knee_ankle")) if "shoulder_hip" in scale else False
+            # With the keypoints' noise known, "shorter" must be shorter beyond it: a shoulder-hip that
+            # noise made long would otherwise refuse the height exactly when the torso reads near, a
+            # selection that biased the estimates of those people near by ~10%.
+            by_name = {c.name: c for c in cues}
+            legs_ok = "shoulder_hip" in by_name and all(
+                n in by_name and _leg_ratio_ok(by_name[n], by_name["shoulder_hip"], noise_px)
+                for n in ("hip_knee", "knee_ankle"))
             if path > 0 and straight / path >= STRAIGHTNESS and legs_ok:
                 add("ear_ankle", head, ankles, extra=extra, note=f"straightness {straight / path:.2f}")
     return cues if posture is None else apply_posture(cues, posture)
+
+
+def _leg_ratio_ok(leg: Cue, torso: Cue, noise_px: np.ndarray | None) -> bool:
+    """A leg not foreshortened against the torso: its scale (px per metre) at least LEG_RATIO_MIN
+    of the torso's, less two SDs of their log-ratio from the keypoints' noise when it is known."""
+    ratio = (leg.length_px / leg.length_m) / (torso.length_px / torso.length_m)
+    if noise_px is None:
+        return ratio >= LEG_RATIO_MIN
+    rel = lambda c: math.sqrt(float(np.mean(noise_px[list(c.a)] ** 2) / len(c.a)  # noqa: E731
+                                    + np.mean(noise_px[list(c.b)] ** 2) / len(c.b))) / c.length_px
+    return math.log(max(ratio, 1e-9)) >= math.log(LEG_RATIO_MIN) - 2.0 * math.hypot(rel(leg), rel(torso))
 
 
 def apply_posture(cues: list[Cue], posture: PostureResult) -> list[Cue]:
@@ -232,14 +247,6 @@ def apply_posture(cues: list[Cue], posture: PostureResult) -> list[Cue]:
             c.note = (c.note + "; " if c.note else "") + f"bent torso: +{posture.bend_log_sd:.2f} log-SD"
         out.append(c)
     return out
-
-
-def legs_seen_on_both_sides(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> bool:
-    """Whether a thigh or a shank is seen on both sides: the only case in which ``measure_cues``
-    depends on ``noise_px``."""
-    ok = pose.visible(min_score)
-    return any(all(ok[KP[f"{side}_{a}"]] and ok[KP[f"{side}_{b}"]] for side in ("left", "right"))
-               for a, b in (("hip", "knee"), ("knee", "ankle")))
 
 
 def cue_covariance(cues: list[Cue], keypoint_sd_px: np.ndarray) -> np.ndarray:

@@ -39,7 +39,6 @@ from egodist.distance.cues import (
     focal_along,
     focal_lengths,
     keypoint_sd_px,
-    legs_seen_on_both_sides,
     measure_cues,
 )
 from egodist.distance.estimate import DistanceEstimate
@@ -151,8 +150,8 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     rough = float(np.median([c.length_m * focal_along(c.direction, fx, fy) / c.length_px for c in cues]))
     rough_noise = keypoint_sd_px(rough, f, camera.image_size)
     posture = classify(seen, min_score, rough_noise)
-    if legs_seen_on_both_sides(seen, min_score):  # the legs' choice of sides needs the noise: measure again
-        cues = measure_cues(seen, min_score, noise_px=rough_noise * noise_scale)
+    # The legs' choice of sides and the standing height's check need the noise: measure again.
+    cues = measure_cues(seen, min_score, noise_px=rough_noise * noise_scale)
     cues = apply_posture(cues, posture)
     keep = [i for i, c in enumerate(cues) if not c.refused]
     if not keep:
@@ -176,10 +175,21 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     extra = np.array([c.extra_log_sd for c in cues])
     offset = np.array([c.depth_offset_m for c in cues]) / z0
     sd_kp = keypoint_sd_px(z0, f, camera.image_size)
-    noise = cue_covariance(cues, sd_kp) * noise_scale ** 2 + np.diag(extra ** 2)
-    # 1. The robust check: each cue against the others, with its own proportion's spread.
     own = np.array([population.own_log_sd(c.name) for c in cues])
-    sd = np.sqrt(np.diag(noise) + own ** 2 + offset ** 2)
+    raw = cue_covariance(cues, sd_kp) * noise_scale ** 2
+
+    def spread(long_by: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        noise = raw * np.outer(long_by, long_by) + np.diag(extra ** 2)
+        return noise, np.sqrt(np.diag(noise) + own ** 2 + offset ** 2)
+
+    # 1. The robust check: each cue against the others, with its own proportion's spread. Keypoint
+    # noise is relative to a segment's image length, and a length that noise made long would also
+    # weigh more (a near bias of ~2.5% at the assumed noise): so, once the robust depth is known,
+    # again with each length no longer than the one expected there. A shorter one keeps its own
+    # length: foreshortened, it really is that short in the image.
+    noise, sd = spread(np.ones(len(cues)))
+    med0, _, _, p_kept = combine(y[keep], sd[keep], size_log_sd=0.0)
+    noise, sd = spread(np.maximum(np.exp(med0 - y), 1.0))  # measured / expected length, at least 1
     med0, _, _, p_kept = combine(y[keep], sd[keep], size_log_sd=0.0)
     p_clean = np.zeros(len(cues))
     p_clean[keep] = p_kept
