@@ -15,7 +15,7 @@ PKG = SRC / "egodist"
 # Stages in data-flow order: a module may import its own stage and earlier ones only.
 STAGES = [
     {"errors", "atomic", "jsonfile", "geometry"},  # shared ground: error classes, safe file writing, coordinate frames
-    {"camera", "profile", "intrinsics", "exif"},  # the camera maths; profile files and built-ins; camera files; EXIF
+    {"camera", "profile", "intrinsics", "exif", "extrinsics"},  # the camera maths; profiles; camera files; EXIF; TF
     {"pose", "sources"},  # frames in, keypoints out
     {"distance", "results"},  # keypoints -> cues -> depth; the typed results
     {"estimator"},  # the whole per-image path

@@ -117,9 +117,9 @@ def _jpeg(i: int, truncate: bool = False):
     return T["sensor_msgs/msg/CompressedImage"](header=_header(i), format="jpeg", data=data.copy())
 
 
-def _estimate_depth() -> float:
-    out = subprocess.run([sys.executable, "-m", "egodist", "estimate", str(PHOTO), "--fx", str(FX), *MODEL], env=_env(),
-                         capture_output=True, text=True, timeout=120, check=True).stdout
+def _estimate_depth(*extra: str) -> float:
+    out = subprocess.run([sys.executable, "-m", "egodist", "estimate", str(PHOTO), "--fx", str(FX), *MODEL, *extra],
+                         env=_env(), capture_output=True, text=True, timeout=120, check=True).stdout
     people = json.loads(out.splitlines()[0])["people"]
     assert len(people) == 1
     return float(people[0]["depth_m"])
@@ -249,7 +249,7 @@ def test_no_camera_info_and_no_camera_flag_exits_2() -> None:
 
 def test_the_node_is_in_the_ros_graph_while_it_runs() -> None:
     """``ros2 node list`` reads ros_discovery_info: the running node announces itself there, with its
-    two readers (image and camera_info), and withdraws when it ends."""
+    four readers (image, camera_info, /tf_static and /tf), and withdraws when it ends."""
     from cyclonedds.domain import Domain, DomainParticipant
     from cyclonedds.sub import DataReader
     from cyclonedds.topic import Topic
@@ -277,7 +277,7 @@ def test_the_node_is_in_the_ros_graph_while_it_runs() -> None:
             seen.append(from_dds(s, "jazzy"))
     with_node = [n for info in seen for n in info.node_entities_info_seq if n.node_name == "egodist_graph"]
     assert with_node, seen
-    assert with_node[0].node_namespace == "/lab" and len(with_node[0].reader_gid_seq) == 2
+    assert with_node[0].node_namespace == "/lab" and len(with_node[0].reader_gid_seq) == 4
     assert not any(n.node_name == "egodist_graph" for n in seen[-1].node_entities_info_seq)  # withdrawn at the end
     del dom
 
@@ -408,3 +408,42 @@ def test_two_people_make_a_group_with_a_join_goal() -> None:
     for m in goals:
         for pose in m.poses:  # on the floor, in front of the camera
             assert pose.position.z == pytest.approx(0.0, abs=1e-6) and pose.position.x > 0
+
+
+def test_the_camera_pitch_comes_from_the_robots_tf_static() -> None:
+    # A robot_state_publisher's /tf_static (transient local, published once, before the node reads it):
+    # base_footprint -> camera_link, 15 degrees down at 1.3 m -> the optical frame of the images. The node
+    # measures as `egodist estimate --pitch 15` does.
+    from scipy.spatial.transform import Rotation
+
+    from egodist.ros.qos import tf_static_qos
+
+    domain = 1 + (os.getpid() + 211) % 200
+    held = []
+
+    def publish_tf_static(domain: int) -> None:
+        dds = Participant(domain, "jazzy")  # joins the domain the camera's participant configured (loopback)
+        pub = dds.publisher("/tf_static", "tf2_msgs/msg/TFMessage", tf_static_qos())
+        optical = Rotation.from_matrix(np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])).as_quat()
+        link = Rotation.from_euler("y", 15.0, degrees=True).as_quat()
+
+        def edge(parent, child, xyz, q):
+            return T["geometry_msgs/msg/TransformStamped"](
+                header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](*_stamp(0)), frame_id=parent),
+                child_frame_id=child, transform=T["geometry_msgs/msg/Transform"](
+                    translation=T["geometry_msgs/msg/Vector3"](*xyz), rotation=T["geometry_msgs/msg/Quaternion"](*q)))
+
+        pub.publish(T["tf2_msgs/msg/TFMessage"](transforms=[
+            edge("base_footprint", "camera_link", (0.1, 0.0, 1.3), link),
+            edge("camera_link", FRAME_ID, (0.0, 0.0, 0.0), optical)]))
+        held.append(dds)  # the writer stays up (and its sample available) while the node runs
+
+    proc = _node(domain, "--image-topic", "/camera/color/image_raw", "--max-frames", "6",
+                 "--camera-info-timeout", "60")
+    got, sent, err = _run_camera(domain, proc, False, [("info", _camera_info(FX))], before=publish_tf_static)
+    assert proc.returncode == 0, err
+    assert "camera pose from TF (tf:base_footprint->camera_color_optical_frame): pitch 15.0 deg, height 1.30 m" in err
+    pitched, level = _estimate_depth("--pitch", "15"), _estimate_depth()
+    assert abs(pitched - level) > 0.003  # the pitch matters for this photo
+    zs = [d.detections[0].results[0].pose.pose.position.z for d in got["/egodist/detections"] if d.detections]
+    assert zs and all(z == pytest.approx(pitched, abs=0.0015) for z in zs[1:])

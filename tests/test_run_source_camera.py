@@ -15,9 +15,10 @@ from rgbd_recordings import DEPTH, depth_image, to_u16, torso_of
 FX, FY, CX, CY = 612.3, 611.8, 255.0, 256.5
 
 
-def write_ros2_bag(path, bgr, n, *, depth=None):
+def write_ros2_bag(path, bgr, n, *, depth=None, tf=()):
     """A ROS 2 bag: /camera/color/image_raw (rgb8) and /camera/color/camera_info with the intrinsics
-    above, and /camera/aligned_depth_to_color/image_raw (16UC1 mm) when ``depth`` is given."""
+    above, and /camera/aligned_depth_to_color/image_raw (16UC1 mm) when ``depth`` is given. ``tf``:
+    (t, static, [(parent, child, xyz, quaternion xyzw), ...]) written to /tf_static or /tf at t."""
     pytest.importorskip("rosbags")
     from rosbags.rosbag2 import Writer
     from rosbags.typesys import Stores, get_typestore
@@ -47,6 +48,17 @@ def write_ros2_bag(path, bgr, n, *, depth=None):
         c_img = writer.add_connection("/camera/color/image_raw", IMG, typestore=ts)
         c_dep = writer.add_connection("/camera/aligned_depth_to_color/image_raw", IMG, typestore=ts) \
             if depth is not None else None
+        TF = "tf2_msgs/msg/TFMessage"
+        c_tf = {static: writer.add_connection("/tf_static" if static else "/tf", TF, typestore=ts)
+                for static in {st for _, st, _ in tf}}
+        for t, static, edges in tf:
+            stamp = T["builtin_interfaces/msg/Time"](sec=int(t), nanosec=int(round(t % 1 * 1e9)))
+            msg = T[TF](transforms=[T["geometry_msgs/msg/TransformStamped"](
+                header=T["std_msgs/msg/Header"](stamp=stamp, frame_id=parent), child_frame_id=child,
+                transform=T["geometry_msgs/msg/Transform"](translation=T["geometry_msgs/msg/Vector3"](*xyz),
+                                                           rotation=T["geometry_msgs/msg/Quaternion"](*q)))
+                for parent, child, xyz, q in edges])
+            writer.write(c_tf[static], int(round(t * 1e9)) - 1000, ts.serialize_cdr(msg, TF))
         for i in range(n):
             t = 100 + 0.5 * i
             ns = int(t * 1e9)
@@ -125,3 +137,49 @@ def test_one_detection_of_rgbd_sources(tmp_path):
     assert rgbd_kind("realsense:123") == "realsense"
     assert rgbd_kind("xtion") == "openni2"
     assert rgbd_kind(str(tmp_path / "missing.mp4")) is None
+
+
+def _camera_on_robot(pitch_deg: float, height_m: float = 1.3):
+    """base_footprint -> camera_link (pitched down) -> camera_color_optical_frame, as TF edges."""
+    from scipy.spatial.transform import Rotation
+
+    optical = Rotation.from_matrix(np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])).as_quat()
+    link = Rotation.from_euler("y", pitch_deg, degrees=True).as_quat()
+    return [("base_footprint", "camera_link", (0.1, 0.0, height_m), tuple(link)),
+            ("camera_link", "camera_color_optical_frame", (0.0, 0.0, 0.0), tuple(optical))]
+
+
+def test_run_on_a_bag_takes_the_camera_pitch_and_height_from_its_tf(tmp_path, photo):
+    # The static TF says the camera looks 15 degrees down from 1.3 m: the distances are those of --pitch 15,
+    # the scene's floor is at 1.3 m, and every record says where the camera pointed.
+    bag = write_ros2_bag(tmp_path / "tf", photo["bgr"], 3, tf=[(100.0, True, _camera_on_robot(15.0))])
+    out, given, level = tmp_path / "tf.jsonl", tmp_path / "given.jsonl", tmp_path / "level.jsonl"
+    assert main(["run", str(bag), "--out", str(out), "--quiet", "--scene"]) == 0
+    assert main(["run", str(bag), "--out", str(given), "--quiet", "--pitch", "15", "--camera-height", "1.3",
+                 "--scene"]) == 0
+    assert main(["run", str(bag), "--out", str(level), "--quiet", "--pitch", "0"]) == 0
+    tf, pitched, flat = records(out), records(given), records(level)
+    for r, g, f in zip(tf, pitched, flat, strict=True):
+        assert r["camera"]["pitch_deg"] == pytest.approx(15.0, abs=1e-6)
+        assert r["camera_pose"] == {"pitch_deg": 15.0, "roll_deg": 0.0, "height_m": 1.3,
+                                    "base_frame": "base_footprint", "camera_frame": "camera_color_optical_frame"}
+        assert r["people"][0]["depth_m"] == g["people"][0]["depth_m"]
+        assert r["scene"]["people"] == g["scene"]["people"]
+        assert f["camera"]["pitch_deg"] == 0.0  # --pitch wins over TF
+    assert tf[0]["people"][0]["depth_m"] != flat[0]["people"][0]["depth_m"]  # the pitch changed the distance
+
+
+def test_a_moving_head_on_tf_and_a_tree_that_does_not_reach_the_base(tmp_path, photo, capsys):
+    # The camera tilts on /tf (a pan-tilt head): 0, 10, 20 degrees at the three images' stamps.
+    tilt = [(100.0 + 0.5 * i, False, _camera_on_robot(10.0 * i)[:1]) for i in range(3)]
+    fixed = [(100.0, True, _camera_on_robot(0.0)[1:])]
+    bag = write_ros2_bag(tmp_path / "head", photo["bgr"], 3, tf=fixed + tilt)
+    out = tmp_path / "head.jsonl"
+    assert main(["run", str(bag), "--out", str(out), "--quiet"]) == 0
+    assert [round(r["camera"]["pitch_deg"], 6) for r in records(out)] == [0.0, 10.0, 20.0]
+    # A base frame the tree does not have: said once, in the first frame's events; the pitch stays unknown.
+    assert main(["run", str(bag), "--out", str(out), "--quiet", "--base-frame", "base_link"]) == 0
+    recs = records(out)
+    assert [r["camera"]["pitch_deg"] for r in recs] == [None, None, None]
+    assert any("no chain of transforms from camera_color_optical_frame to base_link" in e for e in recs[0]["events"])
+    assert not any("TF" in e for r in recs[1:] for e in r["events"])

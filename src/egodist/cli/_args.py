@@ -306,6 +306,15 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
                         "scene at 0)")
 
 
+def add_tf_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    """--base-frame: the robot frame in which TF places the camera (its pitch and height)."""
+    parser.add_argument("--base-frame", default="base_footprint", metavar="FRAME",
+                        help=f"the robot's frame in which {what}'s TF (/tf_static, /tf) places the camera: the "
+                             "camera's pitch (for the distances and the scene) and its height above this frame (for "
+                             "the scene; REP 105's base_footprint is on the floor), per image, when --pitch / "
+                             "--camera-height are not given; default: base_footprint (docs/camera.md)")
+
+
 def scene_pitch(args: argparse.Namespace, camera=None) -> float:
     """The pitch the scene uses: --pitch, else the camera's own (a profile's), else 0 (level)."""
     if getattr(args, "pitch", None) is not None:

@@ -14,6 +14,7 @@ from egodist.cli._args import (
     add_camera_arguments,
     add_pose_arguments,
     add_scene_arguments,
+    add_tf_arguments,
     camera_from_args,
     check_scene_arguments,
     scene_pitch,
@@ -81,6 +82,7 @@ def register(sub) -> argparse.ArgumentParser:
     add_camera_arguments(p)
     add_pose_arguments(p)
     add_scene_arguments(p)
+    add_tf_arguments(p, "the robot")
     t = p.add_argument_group("tracking and smoothing")
     t.add_argument("--no-track", action="store_true", help="no ids and no smoothing: raw per-frame values only")
     t.add_argument("--lost-s", type=_args.SECONDS, default=1.0, metavar="S",
@@ -192,7 +194,8 @@ def run(args: argparse.Namespace) -> int:
     config = NodeConfig(image_topic=args.image_topic, camera_info_topic=info_topic, compressed=args.compressed,
                         namespace=args.namespace, camera_info_timeout_s=args.camera_info_timeout,
                         lost_after_s=args.lost_after, max_frames=args.max_frames, camera_height_m=args.camera_height,
-                        pitch_deg=scene_pitch(args), min_score=args.min_score)
+                        pitch_deg=scene_pitch(args), min_score=args.min_score,
+                        pitch_given=args.pitch is not None, base_frame=args.base_frame or None)
     participant = Participant(domain, args.ros_distro)
     node = RosNode(participant, processor, converter, config, _say, camera_given=camera is not None,
                    node_name=args.node_name)

@@ -14,6 +14,7 @@ from egodist.cli._args import (
     add_camera_arguments,
     add_pose_arguments,
     add_scene_arguments,
+    add_tf_arguments,
     camera_from_args,
     check_scene_arguments,
     make_backend,
@@ -103,6 +104,7 @@ def register(sub) -> argparse.ArgumentParser:
                    help="add the social scene of every frame (floor positions, orientations, zones, F-formations, "
                         "from the smoothed distances, people by track id) under 'scene' in the log")
     add_scene_arguments(p)
+    add_tf_arguments(p, "a ROS bag")
     t = p.add_argument_group("tracking and smoothing")
     t.add_argument("--no-track", action="store_true", help="no ids and no smoothing: raw per-frame values only")
     t.add_argument("--lost-s", type=_args.SECONDS, default=1.0, metavar="S",
@@ -227,7 +229,7 @@ def _open_source(args: argparse.Namespace):
 
     source = open_source(args.source, sample_fps=args.fps, folder_fps=args.folder_fps,
                          open_timeout_s=args.open_timeout, read_timeout_s=args.read_timeout,
-                         give_up_s=args.give_up_after or None)
+                         give_up_s=args.give_up_after or None, base_frame=args.base_frame)
     if source.live and args.fps:
         _say("egodist run: --fps samples files; a live source is processed as fast as it can be "
              "(older frames dropped)")
@@ -299,7 +301,8 @@ def _processor(args: argparse.Namespace, source, camera, frames_origin: str | No
     except (ModelError, ValueError) as exc:
         raise _Refused(str(exc)) from None
     from_frames = camera is None and frames_origin != "exif"
-    return StreamProcessor(estimator, tracker, camera_from_frames=from_frames, frames_origin=frames_origin)
+    return StreamProcessor(estimator, tracker, camera_from_frames=from_frames, frames_origin=frames_origin,
+                           pitch_from_frames=getattr(args, "pitch", None) is None)
 
 
 class _Outputs:

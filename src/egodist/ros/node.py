@@ -25,9 +25,11 @@ from typing import Any
 import numpy as np
 
 from egodist.camera import CameraError, Distortion
+from egodist.extrinsics import CameraPose, TransformError, camera_pose
 from egodist.sources.base import Frame, Intrinsics
 
 REPORT_EVERY_S = 5.0
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 IMAGE_ENCODINGS = ("rgb8", "bgr8", "mono8", "mono16")
 
 
@@ -147,6 +149,8 @@ class NodeConfig:
     camera_height_m: float | None = None
     pitch_deg: float = 0.0
     min_score: float = 0.2
+    pitch_given: bool = False  # --pitch: else the camera's pitch (and height) from TF, in base_frame
+    base_frame: str | None = "base_footprint"
 
 
 @dataclass
@@ -189,6 +193,16 @@ class RosNode:
         # camera_info: drivers publish it reliable or best effort; a best-effort reader matches both
         self.info_sub = participant.subscriber(config.camera_info_topic, "sensor_msgs/msg/CameraInfo",
                                                sensor_data_qos())
+        # TF: the camera's pitch and height on the robot at each image (egodist.extrinsics), unless --pitch
+        from egodist.extrinsics import TransformTree
+        from egodist.ros.qos import tf_qos, tf_static_qos
+
+        self.tf = TransformTree()
+        self.tf_subs: list[tuple[Any, bool]] = []
+        if config.base_frame and not config.pitch_given:
+            self.tf_subs = [(participant.subscriber("/tf_static", TF_MESSAGE, tf_static_qos()), True),
+                            (participant.subscriber("/tf", TF_MESSAGE, tf_qos()), False)]
+        self._tf_said: str | None = None
         # ros_discovery_info: `ros2 node list` / `ros2 topic list` see the node and its endpoints
         self.graph = GraphAnnouncer(participant, node_name=node_name,
                                     namespace="/" + config.namespace.strip("/"))
@@ -233,6 +247,36 @@ class RosNode:
                          f"cx {intr.cx:g} cy {intr.cy:g} ({intr.width}x{intr.height}"
                          f"{', ' + intr.distortion.model if intr.distortion else ''})")
             self.intrinsics = intr
+
+    def poll_tf(self) -> None:
+        for sub, static in self.tf_subs:
+            for raw in take_raw(sub, 256):
+                try:
+                    self.tf.add_message(self.store.deserialize_cdr(raw, TF_MESSAGE), static=static)
+                except Exception as exc:  # noqa: BLE001 - bytes that are not a TFMessage
+                    self.report("undecodable", f"egodist ros: {sub.topic}: a message that does not decode as "
+                                               f"TFMessage ({type(exc).__name__}); ignored")
+
+    def camera_pose(self, frame_id: str, t: float | None) -> CameraPose | None:
+        """The camera's pose in the base frame from TF at the image's stamp; None (said once per
+        reason, and again when it changes) while TF does not connect them."""
+        if not self.tf_subs:
+            return None
+        self.poll_tf()
+        try:
+            pose = camera_pose(self.tf, frame_id, str(self.config.base_frame), t)
+        except TransformError as exc:
+            why = str(exc).split(" (frames known")[0]
+            if why != self._tf_said:
+                self.say(f"egodist ros: {exc}: camera pitch unknown (a level camera assumed) until TF has it; "
+                         "--pitch gives it")
+                self._tf_said = why
+            return None
+        if self._tf_said != "ok":
+            self.say(f"egodist ros: camera pose from TF ({pose.origin}): pitch {pose.pitch_deg:.1f} deg, "
+                     f"height {pose.height_m:.2f} m")
+            self._tf_said = "ok"
+        return pose
 
     def wait_for_camera(self, stop: threading.Event) -> None:
         """With no camera flag: block until a usable camera_info arrives; NoCamera after the timeout."""
@@ -283,13 +327,15 @@ class RosNode:
         if self._last_t is not None and t <= self._last_t:  # a driver without stamps, or a clock jump
             t = self._last_t + 1e-3
         self._last_t = t
+        pose = self.camera_pose(stamp[2], t_stamp if t_stamp > 0 else None)
         frame = Frame(index=self.stats.frames, timestamp_s=t, image_bgr=img, name=self.config.image_topic,
                       extra={"ros_header": stamp}, source_time_s=t_stamp if t_stamp > 0 else None,
-                      intrinsics=None if self.camera_given else intr)
+                      intrinsics=None if self.camera_given else intr, camera_pose=pose)
         fr = self.processor.process(frame, dropped)
         est = self.processor.estimator
         cam = fr.result.camera or est.camera_for(w, h, fr.result.path)
-        scene = fr.scene(cam, camera_height_m=self.config.camera_height_m, pitch_deg=self.config.pitch_deg,
+        pitch = self.config.pitch_deg if self.config.pitch_given or cam.pitch_deg is None else cam.pitch_deg
+        scene = fr.scene(cam, camera_height_m=self.config.camera_height_m, pitch_deg=pitch,
                          min_score=self.config.min_score, groups=self.groups)
         for topic, msgtype, msg in self.converter.frame(fr, cam, scene, stamp):
             self.publish(topic, msgtype, msg)

@@ -10,12 +10,15 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from egodist.camera import CameraModel, Distortion
 from egodist.errors import EgodistError
+
+if TYPE_CHECKING:
+    from egodist.extrinsics import CameraPose
 
 
 class SourceError(EgodistError, RuntimeError):
@@ -68,6 +71,8 @@ class Frame:
     depth_m: an RGB-D source's depth image registered to ``image_bgr`` (float32 metres, 0 or NaN =
         no reading); None for colour-only sources and RGB-D recordings without depth.
     intrinsics: the colour camera's intrinsics at this image's size, when the source knows them.
+    camera_pose: the camera's pitch, roll and height on the robot at this image, when the source
+        knows them (a ROS bag's or the ROS node's TF; egodist.extrinsics).
     """
 
     index: int
@@ -79,6 +84,7 @@ class Frame:
     source_time_s: float | None = None
     depth_m: np.ndarray | None = None
     intrinsics: Intrinsics | None = None
+    camera_pose: CameraPose | None = None
 
 
 @runtime_checkable

@@ -15,11 +15,12 @@ from egodist.sources.video import ImageFolder, LiveCapture, VideoFile
 
 
 def open_source(spec: str | os.PathLike | int, *, sample_fps: float | None = None, folder_fps: float = 30.0,
-                open_timeout_s: float = 10.0, read_timeout_s: float = 5.0, give_up_s: float | None = 60.0) -> Source:
+                open_timeout_s: float = 10.0, read_timeout_s: float = 5.0, give_up_s: float | None = 60.0,
+                base_frame: str = "base_footprint") -> Source:
     """The source a command-line argument names: digits = camera index, scheme:// = stream URL,
     an RGB-D recording or device (ROS bag, TUM RGB-D or colour+depth folder, realsense, openni2) =
-    its colour frames with the depth alongside, other folder or image file = image folder,
-    anything else = video file."""
+    its colour frames with the depth alongside (and a bag's camera pose in ``base_frame`` from its
+    TF), other folder or image file = image folder, anything else = video file."""
     text = str(spec)
     if isinstance(spec, int) or text.isdigit():
         return LiveCapture(int(text), open_timeout_s, read_timeout_s, give_up_s)
@@ -28,7 +29,7 @@ def open_source(spec: str | os.PathLike | int, *, sample_fps: float | None = Non
             return VideoFile(text[7:], sample_fps)
         return LiveCapture(text, open_timeout_s, read_timeout_s, give_up_s)
     if rgbd_kind(text) is not None:
-        return RGBDStream(text, sample_fps=sample_fps)
+        return RGBDStream(text, sample_fps=sample_fps, base_frame=base_frame)
     p = Path(text)
     if p.is_dir() or p.suffix.lower() in IMAGE_SUFFIXES:
         return ImageFolder([p], fps=folder_fps, sample_fps=sample_fps, name=text)

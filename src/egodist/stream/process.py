@@ -56,6 +56,9 @@ class FrameResult:
                 pixel, patch = depth_at(depth, *p.torso_xy) if p.torso_xy else (None, None)
                 pd["sensor_depth_m"] = {"pixel": rounded(pixel, 3), "patch": rounded(patch, 3)}
         rec["lost_tracks"] = [{"track_id": tid, "smoothed": self.smoothed[tid].to_dict()} for tid in self.lost]
+        pose = self.frame.camera_pose
+        if pose is not None:  # where the camera pointed (TF): the pitch the distances used, when none was given
+            rec["camera_pose"] = pose.to_dict()
         rec["events"] = list(self.frame.events)
         rec["dropped"] = self.dropped
         return rec
@@ -75,11 +78,15 @@ class FrameResult:
               min_score: float = 0.2, groups=None):
         """The frame's social scene from the smoothed distances, people named by track id (a person not
         yet tracked, on their first frame, gets the negative id -1 - index). ``groups``: the stream's
-        ``egodist.scene.SceneGroups`` (groups held over frames with stable ids); None: this frame alone."""
+        ``egodist.scene.SceneGroups`` (groups held over frames with stable ids); None: this frame alone.
+        With no ``camera_height_m``, the frame's TF camera pose gives it, when it has one."""
         from egodist.scene import scene_from_people
 
         ids = [tid if tid is not None else -1 - p.index
                for p, tid in zip(self.result.people, self.track_ids, strict=True)]
+        pose = self.frame.camera_pose
+        if camera_height_m is None and pose is not None and pose.height_m > 0:
+            camera_height_m = pose.height_m  # the camera's height above the base frame (REP 105: the floor)
         return scene_from_people(self.display_people(), camera, camera_height_m=camera_height_m,
                                  pitch_deg=pitch_deg, ids=ids, min_score=min_score, groups=groups,
                                  timestamp_s=self.frame.timestamp_s)
@@ -97,13 +104,17 @@ class StreamProcessor:
             given no camera. Frames without intrinsics keep the camera in use; a frame without them
             before any camera is known is refused (CameraError): egodist never guesses a camera.
         frames_origin: what the records say the frames' camera is ("bag:/camera/color/camera_info").
+        pitch_from_frames: measure with each frame's ``camera_pose`` pitch (a bag's or the ROS node's
+            TF) when it has one: for a run given no pitch. A frame without one keeps the last.
     """
 
     def __init__(self, estimator: Estimator, tracker=None, smoother: DepthSmoother | None = None, *,
-                 camera_from_frames: bool = False, frames_origin: str | None = None):
+                 camera_from_frames: bool = False, frames_origin: str | None = None,
+                 pitch_from_frames: bool = False):
         self.estimator = estimator
         self.tracker = tracker
         self.camera_from_frames = camera_from_frames
+        self.pitch_from_frames = pitch_from_frames
         self.frames_origin = frames_origin
         self._intrinsics: Intrinsics | None = None
         if smoother is None and tracker is not None:
@@ -126,6 +137,8 @@ class StreamProcessor:
 
             raise CameraError(f"{frame.name}: no camera: the source gave no intrinsics with this frame, and egodist "
                               f"does not guess one; {NO_CAMERA_HINT}")
+        if self.pitch_from_frames and frame.camera_pose is not None:
+            self.estimator.pitch_deg = frame.camera_pose.pitch_deg
         h, w = img.shape[:2]
         poses = self.estimator.backend(img)
         t1 = time.perf_counter()

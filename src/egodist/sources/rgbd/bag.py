@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from egodist.camera import CameraError, Distortion
+from egodist.extrinsics import CameraPose, TransformError, TransformTree, camera_pose
 from egodist.sources.base import Intrinsics, SourceError
 from egodist.sources.images import _truncation, to_bgr8
 from egodist.sources.rgbd.depth import depth_from_raw
@@ -28,6 +29,7 @@ from egodist.sources.rgbd.timing import pair_streams
 IMAGE = "sensor_msgs/msg/Image"
 COMPRESSED = "sensor_msgs/msg/CompressedImage"
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 DEPTH_ENCODINGS = {"16UC1", "mono16", "32FC1"}
 # encoding -> (dtype, channels)
 ENCODINGS = {
@@ -152,8 +154,12 @@ class BagSource:
         depth_scale: float | None = None,
         tolerance: float = 0.02,
         require_depth: bool = True,
+        base_frame: str = "base_footprint",
     ):
         self.path = Path(path)
+        self.base_frame = base_frame
+        self.tf = TransformTree()  # /tf_static and /tf as read so far: the camera's pitch and height
+        self.tf_note: str | None = None  # why the recording's TF gives no camera pose (said once)
         self.name = self.path.resolve().name
         self.depth_scale = depth_scale or 1000.0
         self.tolerance = tolerance
@@ -165,6 +171,8 @@ class BagSource:
             self.color_topic, self.depth_topic = self._choose(reader, color_topic, depth_topic, require_depth)
             self.info_topic = self._info_topic()
             self.intrinsics = self._first_intrinsics(reader)
+        self.tf_topics = {n: n == "/tf_static" for n, (t, _) in self.topics.items()
+                          if t == TF_MESSAGE and n in ("/tf", "/tf_static")}
         self.total = self.topics[self.color_topic][1]
 
     def _open(self):
@@ -235,7 +243,7 @@ class BagSource:
 
     def __iter__(self) -> Iterator[FrameRef | Skip]:
         with self._open() as reader:
-            wanted = {self.color_topic, self.depth_topic, self.info_topic}
+            wanted = {self.color_topic, self.depth_topic, self.info_topic, *self.tf_topics}
             conns = [c for c in reader.connections if c.topic in wanted]
             skips: list[Skip] = []
             counter = {"color": 0}
@@ -248,6 +256,9 @@ class BagSource:
                         if conn.topic == self.info_topic:
                             self.intrinsics = intrinsics_from_camera_info(msg, self.info_topic) or self.intrinsics
                             continue
+                        if conn.topic in self.tf_topics:
+                            self.tf.add_message(msg, static=self.tf_topics[conn.topic])
+                            continue
                         t = _stamp(msg, logtime)
                     except Exception as exc:  # noqa: BLE001 - untrusted bytes; any failure = a bad message
                         why = f"does not deserialize as {conn.msgtype} ({type(exc).__name__}: {exc})"
@@ -255,21 +266,36 @@ class BagSource:
                         continue
                     if conn.topic == self.color_topic:
                         counter["color"] += 1
-                        yield "color", t, (counter["color"] - 1, conn.msgtype, msg)
+                        yield "color", t, (counter["color"] - 1, conn.msgtype, msg, self._camera_pose(msg, t))
                     else:
                         yield "depth", t, msg
 
             # Colour alone (no depth topic): nothing to wait for, every image is its own frame.
             pairs = (pair_streams(events(), self.tolerance) if self.depth_topic is not None
                      else ((t, payload, None) for _, t, payload in events()))
-            for t, (i, msgtype, cmsg), dmsg in pairs:
+            for t, (i, msgtype, cmsg, pose), dmsg in pairs:
                 while skips:
                     yield skips.pop(0)
                 name = f"{i:06d}"
-                yield FrameRef(t, name, partial(self._load, t, name, cmsg, msgtype, dmsg))
+                yield FrameRef(t, name, partial(self._load, t, name, cmsg, msgtype, dmsg, pose))
             yield from skips
 
-    def _load(self, t, name, cmsg, ctype, dmsg) -> RGBDFrame:
+    def _camera_pose(self, msg, t: float) -> CameraPose | None:
+        """The colour camera's pose in the base frame at this image (its header's frame_id), from the
+        TF read so far; None (and ``tf_note`` says why, once) when the recording's TF does not have it."""
+        if not self.tf_topics:
+            return None
+        frame = str(getattr(getattr(msg, "header", None), "frame_id", "") or "")
+        try:
+            if not frame:
+                raise TransformError(f"{self.color_topic}: images without a header frame_id")
+            return camera_pose(self.tf, frame, self.base_frame, t)
+        except TransformError as exc:
+            if self.tf_note is None:
+                self.tf_note = f"{self.path}: {exc}: camera pitch and height unknown from TF"
+            return None
+
+    def _load(self, t, name, cmsg, ctype, dmsg, pose=None) -> RGBDFrame:
         label = f"{self.color_topic} {name} (t={t:.6f})"
         if dmsg is None and self.depth_topic is not None:
             raise FrameError(f"{label}: no depth message on {self.depth_topic} within {self.tolerance} s",
@@ -289,7 +315,7 @@ class BagSource:
             intr = None  # camera_info of another resolution: not this image's intrinsics
         hdr = getattr(cmsg, "header", None)
         header = ((int(hdr.stamp.sec), int(hdr.stamp.nanosec), str(hdr.frame_id)) if hdr is not None else None)
-        return check_frame(RGBDFrame(t, name, color, depth, intr, header))
+        return check_frame(RGBDFrame(t, name, color, depth, intr, header, pose))
 
 
 class _Closing:

@@ -14,11 +14,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from egodist.errors import EgodistError
 from egodist.sources.base import Intrinsics, SourceError
+
+if TYPE_CHECKING:
+    from egodist.extrinsics import CameraPose
 
 
 class FrameError(EgodistError, ValueError):
@@ -42,6 +46,7 @@ class RGBDFrame:
     depth_m: np.ndarray | None
     intrinsics: Intrinsics | None = None
     header: tuple[int, int, str] | None = None  # a ROS image's own header: (stamp sec, nanosec, frame_id)
+    camera_pose: CameraPose | None = None  # the camera's pitch and height from the recording's TF
 
 
 @dataclass(frozen=True)

@@ -43,18 +43,20 @@ def open_rgbd(
     size: tuple[int, int] = (640, 480),
     duration: float | None = None,
     require_depth: bool = True,
+    base_frame: str = "base_footprint",
 ):
     """The RGB-D source SOURCE names (an iterable of FrameRef and Skip, see ``sources.rgbd.frames``).
 
     ``require_depth=False`` (``egodist run``): a bag with a colour topic and no depth topic is
-    accepted, its frames then have no depth. SourceError naming SOURCE when it is none of these."""
+    accepted, its frames then have no depth. ``base_frame``: the robot's frame a bag's TF places the
+    camera in (its pitch and height). SourceError naming SOURCE when it is none of these."""
     kind = rgbd_kind(spec)
     path = Path(spec)
     if kind == "bag":
         from egodist.sources.rgbd.bag import BagSource
 
         return BagSource(path, color_topic=color_topic, depth_topic=depth_topic, depth_scale=depth_scale,
-                         tolerance=tolerance, require_depth=require_depth)
+                         tolerance=tolerance, require_depth=require_depth, base_frame=base_frame)
     if kind == "folder" or path.is_dir():  # a folder of no known layout: FolderSource says which it accepts
         from egodist.sources.rgbd.folder import FolderSource
 

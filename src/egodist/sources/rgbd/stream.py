@@ -20,8 +20,8 @@ NOMINAL_FPS = 30.0  # frame times for recordings whose files carry none
 class RGBDStream:
     """Frames of an RGB-D source; unusable frames become events on the next frame, as in a video."""
 
-    def __init__(self, spec: str, *, sample_fps: float | None = None):
-        self.source = open_rgbd(spec, require_depth=False)
+    def __init__(self, spec: str, *, sample_fps: float | None = None, base_frame: str = "base_footprint"):
+        self.source = open_rgbd(spec, require_depth=False, base_frame=base_frame)
         self.live = bool(getattr(self.source, "live", False))
         self.name = getattr(self.source, "name", spec)
         self.fps = float(getattr(self.source, "fps", None) or NOMINAL_FPS)
@@ -36,6 +36,7 @@ class RGBDStream:
 
     def __iter__(self) -> Iterator[Frame]:
         events: list[str] = []
+        told_tf = False
         t0 = None
         next_keep = 0.0
         step = 1.0 / self.sample_fps if self.sample_fps else 0.0
@@ -53,8 +54,12 @@ class RGBDStream:
             except FrameError as exc:
                 events.append(f"{exc}; skipped")
                 continue
+            note = getattr(self.source, "tf_note", None)
+            if note is not None and not told_tf:
+                events.append(note)  # said once: the recording's TF does not place this camera
+                told_tf = True
             yield Frame(i, t - t0, rgbd.color_bgr, rgbd.name, tuple(events), source_time_s=item.timestamp,
-                        depth_m=rgbd.depth_m, intrinsics=rgbd.intrinsics,
+                        depth_m=rgbd.depth_m, intrinsics=rgbd.intrinsics, camera_pose=rgbd.camera_pose,
                         extra={"ros_header": rgbd.header} if rgbd.header is not None else {})
             events = []
 
