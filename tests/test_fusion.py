@@ -194,3 +194,22 @@ def test_profile_with_one_side_visible_uses_that_side():
     assert cues["shoulder_hip"]["note"] == "left side"
     assert cues["ear_torso"]["note"] == "along torso axis, one shoulder" and "ear_hip" not in cues
     assert rel_err(out.depth_m, torso_depth(pts)) < 0.06
+
+
+def test_paper_interval_follows_the_ears_mean_view_offset_only_for_k_from_the_focal_length():
+    from egodist.distance.measure import measure_ear_torso
+    from egodist.distance.paper import VIEW_LOG_MEAN, paper_distance
+    from egodist.profile import XTION_PRO
+
+    pose = pose_of(place(standing(), 0.0, 5.0, 30.0))
+    est = paper_distance(pose, CAM)  # k = fx * L: Equation 1 reads near by the ear's sideways offset
+    centre = math.sqrt(est.interval68_m[0] * est.interval68_m[1])
+    assert centre == pytest.approx(est.depth_m * math.exp(VIEW_LOG_MEAN), rel=1e-9)
+    fitted = paper_distance(pose, XTION_PRO.for_image(1280, 960))  # the paper's fitted k: its people's view in it
+    assert math.sqrt(fitted.interval68_m[0] * fitted.interval68_m[1]) == pytest.approx(fitted.depth_m, rel=1e-9)
+    # On the test bodies D_et is never shorter than in profile and over yaws at least the offset's mean
+    # longer: the shift goes the right way and does not overcorrect.
+    d = np.array([measure_ear_torso(pose_of(place(standing(), 0.0, 5.0, yaw)), 0.2).value.d_et_px
+                  for yaw in np.linspace(-89, 89, 179)])
+    profile = min(d[0], d[-1])
+    assert d.min() >= profile * 0.999 and np.log(d / profile).mean() >= VIEW_LOG_MEAN

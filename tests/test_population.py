@@ -88,8 +88,7 @@ def test_with_the_assumed_keypoint_noise_both_methods_cover_near_nominal():
     # 2000 real people standing as people do (knees and hips flexed up to 15-20 degrees), 2-10 m,
     # yaw +-60, below a camera pitched 0-20 degrees (given), keypoint noise at the level each
     # method assumes. Measured (docs/accuracy.md "Population draws"): fused 66.5% / 94.0%, paper
-    # 63.4% / 94.3%; the goal, +-3 points of nominal, holds for the fused method; the paper's
-    # 2D ear-torso reads ~8% near (the ear beside the neck), 1.6 points short of it at 68%.
+    # 66.9% / 95.8%: the goal, +-3 points of nominal, for both.
     from egodist.distance.methods import METHODS
     from postures import POSTURE_MAKERS, pitched
 
@@ -112,7 +111,7 @@ def test_with_the_assumed_keypoint_noise_both_methods_cover_near_nominal():
     p68, p95 = np.mean(hits["paper"], axis=0)
     assert len(hits["fused"]) == 2000 and len(hits["paper"]) > 1950
     assert 0.65 <= f68 <= 0.71 and 0.92 <= f95 <= 0.98
-    assert 0.58 <= p68 <= 0.71 and 0.92 <= p95 <= 0.98
+    assert 0.65 <= p68 <= 0.71 and 0.92 <= p95 <= 0.98
 
 
 @needs_ansur

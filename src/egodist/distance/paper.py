@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from egodist.camera import EAR_TORSO_LENGTH_M, EAR_TORSO_LENGTH_SD_M, CameraModel
 from egodist.distance.cues import focal_lengths, keypoint_sd_px
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.intervals import log_intervals, log_sd_of_cv, upper_sd_m
 from egodist.distance.measure import DEFAULT_MIN_SCORE, measure_ear_torso
 from egodist.distance.population import ADULTS, SEGMENTS
+from egodist.distance.priors import EAR_LATERAL_OFFSET_M, EAR_TORSO_M
 from egodist.pose.base import KP, Pose
 
 # Relative SD (a linear CV) of the paper's cue from body size alone: ANSUR II ear-torso length, 10.4%.
@@ -30,6 +33,12 @@ PAPER_SYSTEMATIC_LOG_SD = math.sqrt(float(ADULTS.log_cov[_I, _I] + ADULTS.conven
 # it 0-8% longer with the person's yaw; uniform over that range, an SD of 2.3% that changes as the
 # person turns (not constant along a track).
 VIEW_LOG_SD = 0.023
+# ... and on average 3.8% longer (the mean over yaws of log(hypot(L, offset cos yaw) / L)): with k
+# derived from the focal length (k = fx L, L the vertical ANSUR length) Equation 1 then reads that
+# much near, so the interval for the true depth sits that much farther (the estimate stays Equation
+# 1's). A fitted k (the paper's own, `egodist fit`) has the people's mean view in it: no shift.
+_YAW = np.linspace(-math.pi / 2, math.pi / 2, 2001)
+VIEW_LOG_MEAN = float(np.mean(np.log(np.hypot(1.0, EAR_LATERAL_OFFSET_M / EAR_TORSO_M * np.cos(_YAW)))))
 
 
 def _d_et_noise_px(et, depth: float, camera: CameraModel) -> float:
@@ -62,5 +71,13 @@ def paper_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
     keypoints = log_sd_of_cv(noise_px / et.d_et_px)
     systematic = math.hypot(PAPER_SYSTEMATIC_LOG_SD, camera.focal_log_sd)
     log_sd = math.sqrt(systematic ** 2 + VIEW_LOG_SD ** 2 + keypoints ** 2)
-    return est.with_depth(depth, upper_sd_m(depth, log_sd), *log_intervals(depth, log_sd),
+    centre = depth * math.exp(VIEW_LOG_MEAN) if k_from_focal_length(camera) else depth
+    return est.with_depth(depth, upper_sd_m(depth, log_sd), *log_intervals(centre, log_sd),
                           systematic_log_sd=systematic)
+
+
+def k_from_focal_length(camera: CameraModel) -> bool:
+    """Whether the camera's k is fx times the vertical ear-torso length (intrinsics, EXIF, --fx,
+    camera_info), not a fit of Equation 1 to people (a fitted profile, the paper's own camera)."""
+    return camera.fx is not None and camera.a == 0 and camera.b == 0 and \
+        math.isclose(camera.k, camera.fx * EAR_TORSO_LENGTH_M, rel_tol=1e-6)
