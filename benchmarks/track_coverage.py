@@ -10,7 +10,7 @@ goes through MoveNet (default tiles off), the distance method, ByteTrack and the
 as built (each estimate's ``systematic_log_sd`` and the correlated share of keypoint noise kept
 in the floor) and, for comparison, the smoother that treats the whole spread as noise.
 
-    PYTHONPATH=src python benchmarks/track_coverage.py [--data DIR] [--frames 60]
+    PYTHONPATH=src python benchmarks/track_coverage.py [--data DIR] [--frames 60] [--pitch truth|off]
 """
 
 from __future__ import annotations
@@ -72,11 +72,16 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=data_root())
     ap.add_argument("--frames", type=int, default=60)
+    ap.add_argument("--pitch", choices=("truth", "off"), default="truth",
+                    help="truth: the camera's pitch (Human3.6M's R) given to the estimator, as accuracy.py does by "
+                         "default (shrinking the frame about its centre keeps the camera's angle to the body); "
+                         "off: none")
     args = ap.parse_args(argv)
     if not (args.data / "h36m").is_dir():
         print(f"track_coverage: {args.data / 'h36m'} not present, nothing to measure")
         return 0
-    print(f"# {platform.machine()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; data {args.data}")
+    print(f"# {platform.machine()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; data {args.data}; "
+          f"pitch {args.pitch}")
     backend = MoveNet()
     smoothers = {"as built": lambda sys_sd: DepthSmoother(systematic_log_sd=sys_sd),
                  "all noise": lambda sys_sd: DepthSmoother(systematic_log_sd=0.0, correlated_noise=0.0)}
@@ -88,7 +93,8 @@ def main(argv=None) -> int:
         frames, scales = receding(img, args.frames)
         z0 = gt.people[0].depth_m
         truth = z0 / scales
-        camera = gt.camera(distortion=False)  # the shrunk frames no longer follow the lens model
+        # The shrunk frames no longer follow the lens model; the camera's pitch to the body is unchanged.
+        camera = gt.camera(distortion=False, pitch=args.pitch == "truth")
         for method in ("fused", "paper"):
             for label, factory in smoothers.items():
                 hits = track_hits(frames, truth, camera, backend, method, factory)
