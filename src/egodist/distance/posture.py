@@ -61,7 +61,9 @@ MAX_BEND_LOG_SD = 0.5
 # A feature counts against standing only when past its threshold by this many of its own noise SDs
 # (from the keypoint noise the estimator assumes, egodist.distance.cues.keypoint_sd_px): more for a
 # bend, whose consequences for a standing person misread are larger (its legs moved, its torso
-# widened), less for the legs (a standing person read seated loses only its standing height).
+# widened), less for the legs, a trade-off: measured on 2000 everyday-standing ANSUR II people at the
+# assumed noise and 300 seated ones (benchmarks/posture.py), 0.5 reads 1.5% of the standing seated
+# (their shanks then moved ~0.4 m nearer) and finds 97% of the seated; 1.0: 0.3% and 79%.
 EVIDENCE_SIGMAS = 1.5
 LEG_EVIDENCE_SIGMAS = 0.5
 
@@ -124,6 +126,20 @@ def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, noise_px: np.ndar
     if torso_px < 1.0:
         return PostureResult("unknown", {"torso_tilt_deg": None})
     s_torso = math.hypot(s_sh, s_hip)  # noise of the torso's length (and of its end across it)
+    # d(torso length)/d(keypoint): the features below divide by it, and share its hips with the legs,
+    # so their noise is propagated through every keypoint together (a hip read low lengthens the torso
+    # and shortens the thigh at once: treated apart, that read 0.9% of standing people as bent and 1.7%
+    # as seated).
+    u_t = v / torso_px
+    sh_seen = [KP[n] for n in ("left_shoulder", "right_shoulder") if ok[KP[n]]]
+    hip_seen = [KP[n] for n in ("left_hip", "right_hip") if ok[KP[n]]]
+    grad_t = np.zeros((17, 2))
+    grad_t[sh_seen] += u_t / len(sh_seen)
+    grad_t[hip_seen] -= u_t / len(hip_seen)
+
+    def sd_of(grad: np.ndarray) -> float:
+        """SD of a feature from its gradient over the keypoints (per-axis noise sdk, independent)."""
+        return float(np.sqrt(np.sum(sdk[:, None] ** 2 * grad ** 2)))
     tilt = math.degrees(math.atan2(abs(float(v[0])), -float(v[1])))  # 0 upright, 90 level, 180 upside down
     s_tilt = math.degrees(s_torso / torso_px)
     torso_m = P.PRIORS["shoulder_hip"].length_m
@@ -131,7 +147,7 @@ def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, noise_px: np.ndar
     shank_px = torso_px * P.PRIORS["knee_ankle"].length_m / torso_m
     thigh_drop = shank_drop = leg_drop = knee_angle = hip_angle = None
     s_td = s_sd = 0.0
-    legs: list[tuple[float, float]] = []  # (scale, relative noise) of each straight leg
+    legs: list[tuple[float, np.ndarray]] = []  # (scale, gradient of the leg's length) of each straight leg
     side_on_fold = False  # a knee bent hard with its thigh seen at length (not turned toward the camera)
     for side in ("left", "right"):
         h, k, a, s = (KP[f"{side}_{n}"] for n in ("hip", "knee", "ankle", "shoulder"))
@@ -139,26 +155,41 @@ def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, noise_px: np.ndar
             continue
         td = float(xy[k, 1] - xy[h, 1]) / thigh_px
         if thigh_drop is None or td > thigh_drop:
-            thigh_drop, s_td = td, math.hypot(sdk[h], sdk[k]) / thigh_px
+            g = -td / torso_px * grad_t  # thigh_px is the torso's length at the thigh's scale
+            g[k, 1] += 1.0 / thigh_px
+            g[h, 1] -= 1.0 / thigh_px
+            thigh_drop, s_td = td, sd_of(g)
             hip_angle = _angle(xy[s], xy[h], xy[k]) if ok[s] else None
         if ok[a]:
             sd = float(xy[a, 1] - xy[k, 1]) / shank_px
             ld = float(xy[a, 1] - xy[h, 1]) / torso_px
             angle = _angle(xy[h], xy[k], xy[a])
             if shank_drop is None or sd > shank_drop:
-                shank_drop, knee_angle, s_sd = sd, angle, math.hypot(sdk[k], sdk[a]) / shank_px
+                g = -sd / torso_px * grad_t
+                g[a, 1] += 1.0 / shank_px
+                g[k, 1] -= 1.0 / shank_px
+                shank_drop, knee_angle, s_sd = sd, angle, sd_of(g)
             thigh_len = float(np.hypot(*(xy[k] - xy[h]))) / thigh_px
             side_on_fold |= bool(angle < FOLDED_KNEE_DEG and thigh_len >= UPRIGHT_DROP)
             leg_drop = ld if leg_drop is None else max(leg_drop, ld)
             # Scale of a straight leg (pixels per metre of thigh + shank), against the torso's.
             if td >= UPRIGHT_DROP and sd >= UPRIGHT_DROP:
                 leg_m = P.PRIORS["hip_knee"].length_m + P.PRIORS["knee_ankle"].length_m
-                leg_px = float(np.hypot(*(xy[k] - xy[h]))) + float(np.hypot(*(xy[a] - xy[k])))
-                legs.append((leg_px / leg_m, math.hypot(sdk[h], sdk[a]) / leg_px))
+                thigh_v, shank_v = xy[k] - xy[h], xy[a] - xy[k]
+                n1, n2 = float(np.hypot(*thigh_v)), float(np.hypot(*shank_v))
+                g = np.zeros((17, 2))
+                if n1 > 0 and n2 > 0:
+                    g[h] -= thigh_v / n1
+                    g[k] += thigh_v / n1 - shank_v / n2
+                    g[a] += shank_v / n2
+                legs.append(((n1 + n2) / leg_m, g / leg_m))
     # Both straight legs' mean scale (the longer one alone would be biased long by the noise).
     ratio = None if not legs else (torso_px / torso_m) / float(np.mean([g[0] for g in legs]))
-    s_leg = float(np.sqrt(np.sum([g[1] ** 2 for g in legs]))) / max(len(legs), 1)
-    s_ratio = 0.0 if ratio is None else ratio * math.hypot(s_torso / torso_px, s_leg)
+    s_ratio = 0.0
+    if ratio is not None:
+        leg_scale = float(np.mean([g[0] for g in legs]))
+        g_log = grad_t / torso_px - sum(g[1] for g in legs) / len(legs) / leg_scale  # d log(ratio)
+        s_ratio = ratio * sd_of(g_log)
     evidence: dict[str, float | None] = {
         "torso_tilt_deg": tilt, "thigh_drop": thigh_drop, "shank_drop": shank_drop, "leg_drop": leg_drop,
         "torso_leg_ratio": ratio, "knee_angle_deg": knee_angle, "hip_angle_deg": hip_angle,
@@ -170,7 +201,9 @@ def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, noise_px: np.ndar
     bend = 0.0
     if tilt - k_sig * s_tilt >= BEND_TILT_DEG:
         bend = -math.log(max(math.cos(math.radians(min(tilt, 89.0))), 1e-3))
-    if ratio is not None and ratio + k_sig * s_ratio < BEND_RATIO:
+    # In log space: the ratio's noise is relative, and a torso noise made short has a small s_ratio too.
+    if ratio is not None and ratio > 0 and \
+            math.log(ratio) + k_sig * s_ratio / ratio < math.log(BEND_RATIO):
         bend = max(bend, -math.log(ratio))
     bend = min(bend, MAX_BEND_LOG_SD)
     bent = bend > 0
