@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -262,3 +263,48 @@ def test_no_group_message_of_fewer_than_two_persons():
     assert scene.groups and sorted(scene.groups[0].members) == [-1, 1]
     t = by_topic(Converter(typestore()).frame(fr, CAM, scene, STAMP))
     assert "/humans/interactions/groups" not in t
+
+
+def test_people_and_join_goals_go_into_the_base_frame_by_the_frames_tf_pose():
+    # The camera sits 0.3 m ahead and 0.2 m left of base_footprint, 1.2 m up, turned 30 degrees left: with
+    # the frame's TF pose the People positions are the TF transform of the camera-frame ones (the floor
+    # model alone would put them as if the camera were at the origin looking along x).
+    from scipy.spatial.transform import Rotation
+
+    from egodist.extrinsics import TransformTree, camera_pose
+
+    tree = TransformTree()
+    link = Rotation.from_euler("z", 30, degrees=True).as_quat()
+    optical = Rotation.from_matrix(np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])).as_quat()
+    tree.add("base_footprint", "camera_link", (0.3, 0.2, 1.2), link, static=True)
+    tree.add("camera_link", "cam_optical", (0.0, 0.0, 0.0), optical, static=True)
+    pose = camera_pose(tree, "cam_optical")
+    sm = {5: Smoothed(3.0, 0.3, (2.7, 3.3), (2.4, 3.6), 0.0, 3, 0.0), 6: Smoothed(3.0, 0.3, (2.7, 3.3), (2.4, 3.6),
+                                                                                  0.0, 3, 0.0)}
+    fr, scene = frame_result([(3.0, 0.6, -math.pi / 2), (3.0, -0.6, math.pi / 2)], [5, 6], smoothed=sm)
+    fr.frame = dataclasses.replace(fr.frame, camera_pose=pose)
+    t = by_topic(Converter(typestore(), people_frame=PeopleFrame("base_footprint", 1.2, 0.0)).frame(
+        fr, CAM, scene, STAMP))
+    (ppl,) = t["/people"]
+    in_camera = {p.name: p.position
+                 for p in by_topic(Converter(typestore()).frame(fr, CAM, scene, STAMP))["/people"][0].people}
+    rot, tr = tree.lookup("base_footprint", "cam_optical")
+    for p in ppl.people:
+        c = in_camera[p.name]
+        np.testing.assert_allclose([p.position.x, p.position.y, p.position.z],
+                                   rot @ np.array([c.x, c.y, c.z]) + tr, atol=1e-9)
+    # The join goal: on the floor, facing the group's centre as the scene has it, turned by the camera's 30 degrees.
+    (goals,) = t["/egodist/join_goals"]
+    (g,) = goals.poses
+    assert g.position.z == pytest.approx(0.0, abs=1e-6)
+    c = scene.groups[0].centre
+    want = math.atan2(c[1] - scene.groups[0].join_spot[1], c[0] - scene.groups[0].join_spot[0]) + math.radians(30)
+    assert math.cos(2 * math.atan2(g.orientation.z, g.orientation.w) - want) == pytest.approx(1.0, abs=1e-6)
+    # A people frame the pose is not in: the floor model, as before.
+    other = Converter(typestore(), people_frame=PeopleFrame("odom", 1.2, 0.0)).frame(fr, CAM, scene, STAMP)
+    from egodist.geometry import camera_to_floor
+
+    for p in by_topic(other)["/people"][0].people:
+        c = in_camera[p.name]
+        np.testing.assert_allclose([p.position.x, p.position.y, p.position.z],
+                                   camera_to_floor(np.array([c.x, c.y, c.z]), 1.2, 0.0), atol=1e-9)

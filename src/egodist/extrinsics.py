@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -43,6 +43,21 @@ class CameraPose:
     height_m: float
     base_frame: str
     camera_frame: str
+    # The whole transform, optical -> base (x_base = R x + t), row-major R: points in the base frame.
+    rotation: tuple[float, ...] = field(default=(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0), compare=False)
+    translation: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0), compare=False)
+
+    def to_base(self, points, *, direction: bool = False) -> np.ndarray:
+        """Optical-frame points (..., 3) in the base frame; ``direction``: vectors (rotated only)."""
+        rot = np.asarray(self.rotation, dtype=float).reshape(3, 3)
+        out = np.asarray(points, dtype=float) @ rot.T
+        return out if direction else out + np.asarray(self.translation, dtype=float)
+
+    @property
+    def yaw_rad(self) -> float:
+        """The optical axis' heading in the base frame (REP 103: about z, 0 = the base's x)."""
+        rot = np.asarray(self.rotation, dtype=float).reshape(3, 3)
+        return math.atan2(float(rot[1, 2]), float(rot[0, 2]))
 
     @property
     def origin(self) -> str:
@@ -167,7 +182,9 @@ def pose_from_rotation(rot: np.ndarray, translation: np.ndarray, base_frame: str
     axis, right = rot[:, 2], rot[:, 0]  # optical z (forward) and x (image right), in the base frame
     pitch = math.degrees(math.atan2(-float(axis[2]), math.hypot(float(axis[0]), float(axis[1]))))
     roll = math.degrees(math.asin(max(-1.0, min(1.0, -float(right[2])))))
-    return CameraPose(pitch, roll, float(translation[2]), _strip(base_frame), _strip(camera_frame))
+    return CameraPose(pitch, roll, float(translation[2]), _strip(base_frame), _strip(camera_frame),
+                      tuple(float(x) for x in np.asarray(rot, dtype=float).ravel()),
+                      (float(translation[0]), float(translation[1]), float(translation[2])))
 
 
 def camera_pose(tree: TransformTree, camera_frame: str, base_frame: str = "base_footprint",

@@ -27,6 +27,7 @@ import numpy as np
 
 from egodist.camera import CameraModel
 from egodist.distance.undistort import undistort_points
+from egodist.extrinsics import CameraPose
 from egodist.geometry import camera_to_floor, floor_to_camera
 from egodist.pose.base import Pose
 from egodist.results import PersonDistance
@@ -174,6 +175,7 @@ class Converter:
     camera_frame_id: str = "camera_optical_frame"
     _bodies: set[int] = field(default_factory=set)
     _groups: int = 0
+    _tf_pose: CameraPose | None = None  # this frame's camera pose in the people frame, from TF
 
     def _t(self, name: str):
         return self.typestore.types[name]
@@ -201,6 +203,10 @@ class Converter:
         w, h = res.width or 1, res.height or 1
         pframe = self.people_frame
         pfid = pframe.name if pframe is not None else fid
+        # The robot's TF placed the camera in the people frame: positions go there exactly (the camera's
+        # offset and heading on the robot included), not by the floor model of height and pitch.
+        pose = getattr(fr.frame, "camera_pose", None)
+        self._tf_pose = pose if pframe is not None and pose is not None and pose.base_frame == pframe.name else None
         pitch = scene.pitch_deg if scene is not None else (pframe.pitch_deg if pframe else 0.0)
         out: list[Message] = []
 
@@ -312,9 +318,13 @@ class Converter:
                                                          id=body_id(tid) if tid is not None else ""))
         return T("vision_msgs/msg/Detection3DArray")(header=hdr, detections=dets)
 
-    def _to_people_frame(self, pc: np.ndarray, pitch: float) -> np.ndarray:
+    def _to_people_frame(self, pc: np.ndarray, pitch: float, direction: bool = False) -> np.ndarray:
         pf = self.people_frame
-        return pc if pf is None else camera_to_floor(pc, pf.camera_height_m, pitch)
+        if pf is None:
+            return pc
+        if self._tf_pose is not None:
+            return self._tf_pose.to_base(pc, direction=direction)
+        return camera_to_floor(pc, None if direction else pf.camera_height_m, pitch)
 
     def _people(self, fr, tracked, hdr, pfid: str, pitch: float):
         T = self._t
@@ -324,7 +334,7 @@ class Converter:
             s = fr.smoothed.get(tid)
             vel_c = (pc / pc[2]) * s.rate_mps if s is not None and math.isfinite(s.rate_mps) else np.zeros(3)
             pos = self._to_people_frame(pc, pitch)
-            vel = vel_c if self.people_frame is None else camera_to_floor(vel_c, None, pitch)
+            vel = self._to_people_frame(vel_c, pitch, direction=True)
             lo, hi = p.interval68_m if p.interval68_m is not None else (math.nan, math.nan)
             people.append(T("people_msgs/msg/Person")(
                 name=body_id(tid), position=self._point(pos), velocity=self._point(vel), reliability=float(p.score),
@@ -338,7 +348,9 @@ class Converter:
         p = floor_to_camera(np.array([xy[0], xy[1], 0.0]), scene.camera_height_m, scene.pitch_deg)
         pf = self.people_frame
         if pf is not None:
-            return self._pose(camera_to_floor(p, pf.camera_height_m, pitch),
+            if self._tf_pose is not None:  # the scene's x is the optical axis' heading on the floor
+                facing += self._tf_pose.yaw_rad
+            return self._pose(self._to_people_frame(p, pitch),
                               (0.0, 0.0, math.sin(facing / 2), math.cos(facing / 2)))
         return self._pose(p, quaternion(body_rotation(facing, scene.pitch_deg)))
 
