@@ -19,7 +19,8 @@ frames; egodist.eval.group_metrics) of:
   - ``baseline``: people closer than 0.9 m linked, connected components;
   - ``default_tracked``: ``default`` followed by the temporal state (egodist.scene.temporal.GroupTracker,
     as `run --scene` does), annotated frames taken as --frame-interval-s apart; ``loso`` is this
-    pipeline with the adaptive parameters and the leave delay chosen on the other real sequences,
+    pipeline with the adaptive parameters (chosen per frame) and then the temporal state's window and
+    band (egodist.scene.temporal.Hysteresis) chosen on the other real sequences,
     ``loso_frame`` the per-frame detector's; ``ceiling_tracked`` the ceiling's setting with the
     temporal state;
 
@@ -69,7 +70,9 @@ CEILING_STRIDES = tuple(np.round(np.arange(0.3, 1.01, 0.1), 2))
 CEILING_MDLS = tuple(np.round(np.geomspace(0.1, 2.0, 7), 3))
 ADAPTIVE_GRID = {"stride_per_scale": (0.4, 0.5, 0.6, 0.7), "mdl_per_scale2": (0.3, 0.45, 0.65, 0.95),
                  "facing_exponent": (0.0, 2.0, 3.0)}
-LEAVE_FRAMES = (2, 3, 4)  # the temporal state's leave delay, chosen by LOSO with the rest
+# The temporal state's evidence window (frames; seconds = frames x --frame-interval-s) and band,
+# chosen by LOSO after the detector's ratios (stage 2, with the temporal state).
+TRACKER_GRID = {"window_frames": (8, 16, 24), "join": (0.6, 0.7, 0.8), "leave": (0.25, 0.35, 0.45)}
 THRESHOLDS = (2 / 3, 1.0)
 
 
@@ -279,32 +282,56 @@ def main(argv=None) -> int:
         table[name]["ceiling_tracked"] = prf(count(frames, run_tracked(
             frames, run_gcff(frames, **best[1]), args.frame_interval_s)))
         print(f"ceiling {name}: {best[0][2 / 3].f1:.3f} at {best[1]}", file=sys.stderr)
-    # Leave-one-sequence-out over the adaptive detector's grid.
-    # Per frame (`egodist scene` on an image) and with the temporal state (`run --scene`), whose
-    # leave delay is chosen with the rest.
+    # Leave-one-sequence-out over the adaptive detector's grid, per frame (`egodist scene` on an
+    # image). With the temporal state (`run --scene`) in two stages, both on the other real
+    # sequences only: the detector's ratios as chosen per frame, then the temporal state's window
+    # and band given that detector.
     grid = [dict(zip(ADAPTIVE_GRID, v, strict=True)) for v in itertools.product(*ADAPTIVE_GRID.values())]
+    tgrid = [dict(zip(TRACKER_GRID, v, strict=True)) for v in itertools.product(*TRACKER_GRID.values())]
+    dets_of: list[dict[str, list]] = []
     scores: list[dict[str, dict[float, Counts]]] = []
-    tgrid: list[dict] = []
-    tscores: list[dict[str, dict[float, Counts]]] = []
     for p in grid:
         params = G.AdaptiveParams(**p)
         dets = {name: run_adaptive(frames, params) for name, frames in seqs.items()}
+        dets_of.append(dets)
         scores.append({name: count(seqs[name], d) for name, d in dets.items()})
-        for lf in LEAVE_FRAMES:
-            h = Hysteresis(leave_frames=lf, leave_s=0.0)
-            tgrid.append({**p, "leave_frames": lf})
-            tscores.append({name: count(seqs[name], run_tracked(seqs[name], d, args.frame_interval_s, h))
-                            for name, d in dets.items()})
+
+    def hysteresis(t: dict) -> Hysteresis:
+        return Hysteresis(window_frames=t["window_frames"], window_s=t["window_frames"] * args.frame_interval_s,
+                          join=t["join"], leave=t["leave"])
+
+    tracked_cache: dict[int, list[dict]] = {}
+
+    def tracked_scores(k: int) -> list[dict]:
+        """The temporal state's grid on detector setting k: per tracker setting {name: (counts, tracked)}."""
+        if k not in tracked_cache:
+            tracked_cache[k] = []
+            for t in tgrid:
+                h = hysteresis(t)
+                runs = {name: run_tracked(seqs[name], d, args.frame_interval_s, h) for name, d in dets_of[k].items()}
+                tracked_cache[k].append({name: (count(seqs[name], r), r) for name, r in runs.items()})
+        return tracked_cache[k]
 
     def choose(sc, on: list[str]) -> int:
         return int(np.argmax([np.mean([s[n][2 / 3].f1 for n in on]) for s in sc]))
 
+    def choose_tracked(sc, on: list[str]) -> int:
+        return int(np.argmax([np.mean([s[n][0][2 / 3].f1 for n in on]) for s in sc]))
+
+    shipped = grid.index({k: getattr(G.AdaptiveParams(), k) for k in ADAPTIVE_GRID})
     for name in seqs:
         others = [n for n in real if n != name]
-        k, kt = choose(scores, others), choose(tscores, others)
+        k = choose(scores, others)
+        ts = tracked_scores(k)
+        kt = choose_tracked(ts, others)
         table[name]["loso_frame"] = {**prf(scores[k][name]), "params": grid[k], "chosen_on": others}
-        table[name]["loso"] = {**prf(tscores[kt][name]), "params": tgrid[kt], "chosen_on": others}
-    chosen_all = {"per_frame": grid[choose(scores, real)], "tracked": tgrid[choose(tscores, real)]}
+        table[name]["loso"] = {**prf(ts[kt][name][0]), "params": {**grid[k], **tgrid[kt]}, "chosen_on": others}
+        table[name]["_loso_trk"] = ts[kt][name][1]
+    k_all = choose(scores, real)
+    chosen_all = {"per_frame": grid[k_all],
+                  "tracked_two_stage": {**grid[k_all], **tgrid[choose_tracked(tracked_scores(k_all), real)]},
+                  "tracked_with_shipped_detector": {**grid[shipped],
+                                                    **tgrid[choose_tracked(tracked_scores(shipped), real)]}}
 
     # Temporal state and flicker.
     for name, frames in seqs.items():
@@ -312,9 +339,10 @@ def main(argv=None) -> int:
         trk = run_tracked(frames, dflt, args.frame_interval_s)
         table[name]["default_tracked"] = prf(count(frames, trk))
         truth = [[g for g in f.groups if len(g) >= 2] for f in frames]
+        loso_trk = table[name].pop("_loso_trk")
         table[name]["flicker"] = {
             key: flicker([f.ids.tolist() for f in frames], dets, args.frame_interval_s)
-            for key, dets in (("truth", truth), ("default", dflt), ("tracked", trk))}
+            for key, dets in (("truth", truth), ("default", dflt), ("tracked", trk), ("loso", loso_trk))}
 
     # Range-noise study.
     noise: dict[str, dict] = {}
@@ -344,6 +372,7 @@ def main(argv=None) -> int:
 
     date = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     dp = G.AdaptiveParams()
+    dh = Hysteresis()
     md = [f"# F-formation detection ({date}, {platform.machine()}, data {root})", "",
           f"default = GroupDetector(AdaptiveParams(stride_per_scale={dp.stride_per_scale}, "
           f"mdl_per_scale2={dp.mdl_per_scale2}, proposal_sd_per_scale={dp.proposal_sd_per_scale}, "
@@ -366,11 +395,11 @@ def main(argv=None) -> int:
                   f"{a['precision']:.3f} / {a['recall']:.3f} | {r['default']['1.0']['f1']:.3f} |")
     md += ["", "LOSO choices (tracked): " + "; ".join(f"{n}: {table[n]['loso']['params']}" for n in seqs), "",
            f"## Flicker: group-membership changes per person-minute (frames {args.frame_interval_s:g} s apart)", "",
-           "| sequence | truth | default, frame by frame | tracked |", "|---|---|---|---|"]
+           "| sequence | truth | default, frame by frame | tracked | loso, tracked |", "|---|---|---|---|---|"]
     for name, r in table.items():
         fl = r["flicker"]
         md.append(f"| {name} | {fl['truth']['per_person_minute']:.2f} | {fl['default']['per_person_minute']:.2f} | "
-                  f"{fl['tracked']['per_person_minute']:.2f} |")
+                  f"{fl['tracked']['per_person_minute']:.2f} | {fl['loso']['per_person_minute']:.2f} |")
     md += ["", f"## F1 (T=2/3) vs relative range noise (camera {CAMERA_STANDOFF_M} m outside the scene; "
            f"{args.repeats} repeats, mean ± SD)", "",
            "| sequence | detector | " + " | ".join(f"{int(s * 100)}%" for s in NOISE_LEVELS) + " |",
@@ -404,6 +433,9 @@ def main(argv=None) -> int:
               "chosen_on_all_real": chosen_all, "floor": FLOOR, "baseline_threshold_m": BASELINE_THRESHOLD_M,
               "ceiling_grid": {"stride": list(map(float, CEILING_STRIDES)), "mdl": list(map(float, CEILING_MDLS))},
               "adaptive_grid": {k: list(v) for k, v in ADAPTIVE_GRID.items()},
+              "tracker_grid": {k: list(v) for k, v in TRACKER_GRID.items()},
+              "tracker_default": {"window_frames": dh.window_frames, "window_s": dh.window_s, "join": dh.join,
+                                  "leave": dh.leave, "missing_frames": dh.missing_frames, "missing_s": dh.missing_s},
               "bearing_sd_rad": BEARING_SD_RAD, "frame_interval_s": args.frame_interval_s}
     atomic_write_text(out / "results.json", json.dumps(
         {"date": date, "machine": platform.machine(), "data": str(root), "params": params,

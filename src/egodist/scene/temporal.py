@@ -1,86 +1,95 @@
-"""Groups as a state of the scene over time: hysteresis on the per-frame detections, keyed by
-person ids (track ids in ``egodist run --scene``, annotation ids in the benchmark).
+"""Groups as a state of the scene over time, keyed by person ids (track ids in ``egodist run
+--scene``, annotation ids in the benchmark).
 
 The per-frame detector (``egodist.scene.groups``) decides afresh every frame, so a group whose
-members' positions or orientations wobble comes and goes. ``GroupTracker`` keeps tracked groups
-with stable ids and changes them only on evidence that lasts:
+members' positions or orientations wobble comes and goes. ``GroupTracker`` groups people on the
+evidence accumulated over frames instead of on one frame's detection:
 
-- a detected group is matched to a tracked group sharing at least two people with it (largest
-  overlap first);
-- a **new group** is confirmed once it has been detected in ``join_frames`` consecutive frames
-  spanning at least ``join_s`` seconds; a **new member** of a tracked group likewise;
-- a **member leaves** after ``leave_frames`` consecutive frames (and ``leave_s`` seconds) in which
-  they were seen but not detected with the group; a person **not seen** at all (out of view, track
-  lost) is dropped after ``missing_frames`` frames and ``missing_s`` seconds;
-- a person in a tracked group moves to another (new or tracked) group only once they may leave
-  their own (the leave delay), then leaves it at once (one group per person); a new group is
-  confirmed with the people free to join it, when two or more are;
-- a group with fewer than two members left is dissolved.
-
-Both conditions (frames and seconds) must hold, so the delays mean the same at 30 fps as on a
-benchmark's annotated frames a second or so apart (see docs/scene.md for the defaults' timing).
+- **pairwise evidence**: for every two people seen in the same frame, ``together`` is the share
+  of the frames they were both seen in which the detector put them in one group, exponentially
+  weighted over about the last ``window_frames`` frames and ``window_s`` seconds, whichever is
+  longer (a plain share while they have been seen together fewer times than that: two people
+  first seen together start from that frame's detection, with no evidence against them);
+- **grouping with hysteresis**: people present in the frame are grouped by average linkage on
+  that evidence: two clusters merge while the mean evidence between them is at least ``join``,
+  or at least ``leave`` when all of them were already in one group (a band, so evidence hovering
+  near one threshold does not switch a membership back and forth). A person passing between two
+  groups is detected with each only briefly: their mean evidence with either stays low, and the
+  groups' own evidence stays high, so neither splits;
+- from long apart (evidence near 0), a group forms after about ln(1 - join) / ln(1 - 1/W) frames
+  detected together (W = window_frames, or window_s x frame rate when that is more); after long
+  together (near 1), a member seen apart leaves after about ln(leave) / ln(1 - 1/W) frames
+  (docs/scene.md gives the default delays);
+- **group ids**: each frame's groups are matched to the tracked groups sharing at least two
+  people with them (largest overlap first, older group on ties); an unmatched group gets a new id,
+  ids are never reused. A person not seen at all (out of view, track lost) keeps their evidence
+  and stays a member of their tracked group until ``missing_frames`` consecutive frames and
+  ``missing_s`` seconds have passed; a tracked group with fewer than two members ends.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+
+import numpy as np
 
 
 @dataclass(frozen=True)
 class Hysteresis:
-    """Delays of ``GroupTracker`` (each: consecutive frames AND seconds)."""
+    """Parameters of ``GroupTracker``: the evidence window (frames AND seconds: the longer one
+    holds), the join / leave thresholds of the band, and the delay before an unseen person is dropped.
+    The window and thresholds were chosen by leave-one-sequence-out (benchmarks/groups.py)."""
 
-    join_frames: int = 2
-    join_s: float = 0.3
-    leave_frames: int = 4
-    leave_s: float = 1.5
+    window_frames: int = 16
+    window_s: float = 16.0
+    join: float = 0.6
+    leave: float = 0.35
     missing_frames: int = 3
     missing_s: float = 1.0
 
+    def rate(self, n: int, dt: float) -> float:
+        """Weight of a pair's newest frame after ``n`` frames seen together, ``dt`` s after the last."""
+        steady = 1.0 / self.window_frames
+        if self.window_s > 0:
+            steady = min(steady, max(dt, 0.0) / self.window_s)
+        return max(steady, 1.0 / (n + 1))
 
-@dataclass
-class _Run:
-    """A run of consecutive frames with some evidence: how many, and since when."""
-
-    count: int = 0
-    since: float = 0.0
-
-    def step(self, t: float) -> None:
-        if self.count == 0:
-            self.since = t
-        self.count += 1
-
-    def held(self, t: float, frames: int, seconds: float) -> bool:
-        return self.count >= frames and t - self.since >= seconds - 1e-9
+    def delays_frames(self) -> tuple[int, int]:
+        """(join, leave) delays in frames at a frame interval of window_s / window_frames or more:
+        frames together to join from evidence 0, frames apart to leave from evidence 1."""
+        q = math.log(1.0 - 1.0 / self.window_frames)
+        return math.ceil(math.log(1.0 - self.join) / q - 1e-9), math.ceil(math.log(self.leave) / q + 1e-9)
 
 
 @dataclass
 class TrackedGroup:
-    """A tracked group: stable ``id``, members (ids) with the evidence against each one."""
+    """A tracked group: stable ``id``, members (ids, including people out of view for less than
+    the missing delay)."""
 
     id: int
-    members: dict[int, _Run] = field(default_factory=dict)  # person -> frames detected apart
-    missing: dict[int, _Run] = field(default_factory=dict)  # person -> frames not seen
-    joining: dict[int, _Run] = field(default_factory=dict)  # candidate members -> frames detected with
+    members: set[int] = field(default_factory=set)
     born: float = 0.0
 
 
 @dataclass
-class _Pending:
-    members: frozenset[int]
-    run: _Run
+class _Pair:
+    together: float  # exponentially weighted share of frames detected in one group
+    n: int  # frames both seen
 
 
 class GroupTracker:
     """Stable groups over frames. ``update(t, present_ids, detected_groups)`` each frame returns
-    {group id: member ids present in this frame} for the confirmed groups with two or more people
-    present; ``group_of(pid)`` the id of a person's group (None: in none)."""
+    {group id: member ids present in this frame} for the groups with two or more people present;
+    ``group_of(pid)`` the id of a person's group (None: in none)."""
 
     def __init__(self, hysteresis: Hysteresis | None = None):
         self.h = hysteresis or Hysteresis()
         self.groups: dict[int, TrackedGroup] = {}
-        self.pending: list[_Pending] = []
+        self.pairs: dict[tuple[int, int], _Pair] = {}
+        self._unseen: dict[int, tuple[int, float]] = {}  # person -> (frames unseen, since when)
+        self._last_t: float | None = None
         self._next_id = 0
 
     def group_of(self, pid: int) -> int | None:
@@ -89,90 +98,104 @@ class GroupTracker:
                 return g.id
         return None
 
-    def _free(self, pid: int, t: float, keep: int | None = None) -> bool:
-        """Whether ``pid`` may join another group now: in no other group, or detected apart from it
-        long enough to leave (moving between groups takes the leave delay, not the join delay)."""
-        h = self.h
-        return all(pid not in g.members or g.members[pid].held(t, h.leave_frames, h.leave_s)
-                   for g in self.groups.values() if g.id != keep)
+    def evidence(self, a: int, b: int) -> float | None:
+        """The pair's evidence of being in one group (None: never seen together)."""
+        p = self.pairs.get((a, b) if a < b else (b, a))
+        return None if p is None else p.together
 
-    def _remove_everywhere(self, pid: int, keep: int | None = None) -> None:
-        for g in self.groups.values():
-            if g.id != keep:
-                g.members.pop(pid, None)
-                g.missing.pop(pid, None)
-                g.joining.pop(pid, None)
+    def _observe(self, people: list[int], detected: list[frozenset[int]], dt: float) -> None:
+        label = {pid: k for k, d in enumerate(detected) for pid in d}
+        for i, a in enumerate(people):
+            for b in people[i + 1:]:
+                x = 1.0 if a in label and label.get(b) == label[a] else 0.0
+                p = self.pairs.get((a, b))
+                if p is None:
+                    self.pairs[(a, b)] = _Pair(x, 1)
+                else:
+                    p.together += self.h.rate(p.n, dt) * (x - p.together)
+                    p.n += 1
+
+    def _cluster(self, people: list[int]) -> list[list[int]]:
+        """Average linkage on the pairwise evidence with the hysteresis band."""
+        n = len(people)
+        ev = np.zeros((n, n))
+        for i, a in enumerate(people):
+            for j in range(i + 1, n):
+                ev[i, j] = ev[j, i] = self.pairs[(a, people[j])].together
+        gid = np.array([self.group_of(p) if self.group_of(p) is not None else -1 - k for k, p in enumerate(people)])
+        apart = (gid[:, None] != gid[None, :]).astype(float)  # not in one tracked group now
+        clusters = [[i] for i in range(n)]
+        while len(clusters) > 1:
+            c = np.zeros((n, len(clusters)))
+            for k, members in enumerate(clusters):
+                c[members, k] = 1.0
+            size = c.sum(axis=0)
+            mean = (c.T @ ev @ c) / np.outer(size, size)
+            split = (c.T @ apart @ c) > 0  # some pair across the two not in one group now
+            margin = mean - np.where(split, self.h.join, self.h.leave)
+            np.fill_diagonal(margin, -np.inf)
+            a, b = (int(v) for v in np.unravel_index(int(np.argmax(margin)), margin.shape))
+            if margin[a, b] < -1e-12:
+                break
+            clusters[a] = clusters[a] + clusters[b]
+            del clusters[b]
+        return [sorted(people[i] for i in members) for members in clusters if len(members) >= 2]
 
     def update(self, t: float, present: Iterable[int], detected: Iterable[Iterable[int]]) -> dict[int, list[int]]:
         h = self.h
-        present_set = {int(p) for p in present}
+        dt = 0.0 if self._last_t is None else max(0.0, t - self._last_t)
+        self._last_t = t
+        people = sorted({int(p) for p in present})
+        present_set = set(people)
         dets = [frozenset(int(p) for p in d) & present_set for d in detected]
-        dets = [d for d in dets if len(d) >= 2]
-        # Match detections to tracked groups: overlap >= 2, largest first (older group on ties).
-        pairs = sorted(((len(d & set(g.members)), -g.born, -g.id, k, g.id)
-                        for k, d in enumerate(dets) for g in self.groups.values()
-                        if len(d & set(g.members)) >= 2), reverse=True)
-        det_of: dict[int, int] = {}
-        used: set[int] = set()
-        for _, _, _, k, gid in pairs:
-            if k in used or gid in det_of:
-                continue
-            det_of[gid] = k
-            used.add(k)
-        for gid, g in list(self.groups.items()):
-            d = dets[det_of[gid]] if gid in det_of else frozenset()
-            for pid in list(g.members):
-                if pid not in present_set:
-                    g.missing.setdefault(pid, _Run()).step(t)
-                    g.members[pid] = _Run()
-                    if g.missing[pid].held(t, h.missing_frames, h.missing_s):
-                        del g.members[pid], g.missing[pid]
-                    continue
-                g.missing.pop(pid, None)
-                if pid in d:
-                    g.members[pid] = _Run()
-                else:
-                    g.members[pid].step(t)
-                    if g.members[pid].held(t, h.leave_frames, h.leave_s):
-                        del g.members[pid]
-            # Candidate members: detected with the group in consecutive frames.
-            for pid in list(g.joining):
-                if pid not in d or pid in g.members:
-                    del g.joining[pid]
-            for pid in d - set(g.members):
-                g.joining.setdefault(pid, _Run()).step(t)
-                if g.joining[pid].held(t, h.join_frames, h.join_s) and self._free(pid, t, keep=gid):
-                    del g.joining[pid]
-                    self._remove_everywhere(pid, keep=gid)
-                    g.members[pid] = _Run()
-        # New groups: unmatched detections, confirmed after consecutive frames.
-        pending: list[_Pending] = []
-        for k, d in enumerate(dets):
-            if k in used:
-                continue
-            prev = max((p for p in self.pending if len(p.members & d) >= 2),
-                       key=lambda p: len(p.members & d), default=None)
-            run = prev.run if prev is not None else _Run()
-            if prev is not None:
-                self.pending.remove(prev)
-            run.step(t)
-            free = [pid for pid in d if self._free(pid, t)]
-            if run.held(t, h.join_frames, h.join_s) and len(free) >= 2:
-                g = TrackedGroup(self._next_id, born=t)
-                self._next_id += 1
-                for pid in free:
-                    self._remove_everywhere(pid)
-                    g.members[pid] = _Run()
-                self.groups[g.id] = g
+        self._observe(people, [d for d in dets if len(d) >= 2], dt)
+        # People out of view: members until the missing delay (consecutive frames AND seconds).
+        for pid in present_set:
+            self._unseen.pop(pid, None)
+        for g in self.groups.values():
+            for pid in list(g.members - present_set):
+                k, since = self._unseen.get(pid, (0, t))
+                self._unseen[pid] = (k + 1, since)
+                if k + 1 >= h.missing_frames and t - since >= h.missing_s - 1e-9:
+                    g.members.discard(pid)
+                    self._unseen.pop(pid, None)
+        found = self._cluster(people)
+        # Ids: match to the tracked groups by overlap >= 2, largest first (older group on ties).
+        cand = sorted(((len(set(f) & g.members), -g.born, -g.id, k, g.id)
+                       for k, f in enumerate(found) for g in self.groups.values()
+                       if len(set(f) & g.members) >= 2), reverse=True)
+        id_of: dict[int, int] = {}
+        taken: set[int] = set()
+        for _, _, _, k, gid in cand:
+            if k not in id_of and gid not in taken:
+                id_of[k] = gid
+                taken.add(gid)
+        groups: dict[int, TrackedGroup] = {}
+        grouped = {p for f in found for p in f}
+        for k, f in enumerate(found):
+            if k in id_of:
+                g = self.groups[id_of[k]]
+                g.members = set(f) | {p for p in g.members - present_set if p not in grouped}
             else:
-                pending.append(_Pending(d, run))
-        self.pending = pending
-        for gid in [gid for gid, g in self.groups.items() if len(g.members) < 2]:
-            del self.groups[gid]
+                g = TrackedGroup(self._next_id, set(f), born=t)
+                self._next_id += 1
+            groups[g.id] = g
+        # Unmatched tracked groups live on only through members out of view (not regrouped).
+        for gid, g in self.groups.items():
+            if gid not in groups:
+                rest = {p for p in g.members - present_set if p not in grouped}
+                if len(rest) >= 2:
+                    g.members = rest
+                    groups[gid] = g
+        for g in groups.values():
+            for other in groups.values():
+                if other.id != g.id:
+                    other.members -= g.members & present_set
+        self.groups = {gid: g for gid, g in sorted(groups.items()) if len(g.members) >= 2}
         return self.current(present_set)
 
     def current(self, present: set[int]) -> dict[int, list[int]]:
-        """Confirmed groups with two or more members in ``present``: id -> sorted member ids."""
+        """Tracked groups with two or more members in ``present``: id -> sorted member ids."""
         out = {}
         for gid in sorted(self.groups):
             m = sorted(p for p in self.groups[gid].members if p in present)
