@@ -72,7 +72,12 @@ ADAPTIVE_GRID = {"stride_per_scale": (0.4, 0.5, 0.6, 0.7), "mdl_per_scale2": (0.
                  "facing_exponent": (0.0, 2.0, 3.0)}
 # The temporal state's evidence window (frames; seconds = frames x --frame-interval-s) and band,
 # chosen by LOSO after the detector's ratios (stage 2, with the temporal state).
-TRACKER_GRID = {"window_frames": (8, 16, 24), "join": (0.6, 0.7, 0.8), "leave": (0.25, 0.35, 0.45)}
+TRACKER_GRID = {"window_frames": (8, 16, 24), "join": (0.5, 0.6, 0.7, 0.8), "leave": (0.25, 0.35, 0.45)}
+# Stage 2 chooses by the issue's goals met on the sequences it chooses on (F1 at SELECT_NOISE range
+# noise within NOISE_TOLERANCE of noise-free, flicker no higher than the truth's), then by mean F1;
+# the noise for choosing is drawn with other seeds than the noise study reports.
+SELECT_NOISE = 0.10
+NOISE_TOLERANCE = 0.08
 THRESHOLDS = (2 / 3, 1.0)
 
 
@@ -212,7 +217,7 @@ def video_flicker(n: int = 30, fps: float = 30.0) -> dict:
             np.zeros(0, int), np.zeros((0, 2)), np.zeros(0), [])
         fresh.append([[people[i]["id"] for i in m] for m in res.members])
     interval = 1.0 / fps
-    k0 = next((k for k, g in enumerate(tracked) if g), len(tracked))  # after the join delay
+    k0 = next((k for k, g in enumerate(tracked) if g), len(tracked))  # the first frame with a tracked group
     return {"frames": len(recs), "fps": fps,
             "frames_with_group": {"default": sum(1 for g in fresh if g), "tracked": sum(1 for g in tracked if g)},
             "first_tracked_frame": k0,
@@ -301,22 +306,45 @@ def main(argv=None) -> int:
                           join=t["join"], leave=t["leave"])
 
     tracked_cache: dict[int, list[dict]] = {}
+    present_of = {name: [f.ids.tolist() for f in frames] for name, frames in seqs.items()}
+    truth_flicker = {name: flicker(present_of[name], [[g for g in f.groups if len(g) >= 2] for f in frames],
+                                   args.frame_interval_s)["per_person_minute"] for name, frames in seqs.items()}
 
     def tracked_scores(k: int) -> list[dict]:
-        """The temporal state's grid on detector setting k: per tracker setting {name: (counts, tracked)}."""
+        """The temporal state's grid on detector setting k: per tracker setting {name: (counts,
+        tracked groups, flicker per person-minute, mean F1 at SELECT_NOISE over the choosing draws)}."""
         if k not in tracked_cache:
+            params = G.AdaptiveParams(**grid[k])
+            noisy = {}
+            for name, frames in seqs.items():
+                noisy[name] = []
+                for r in range(args.repeats):
+                    rng = np.random.default_rng([args.seed + 1, r, int(round(SELECT_NOISE * 1000))])
+                    pos = noisy_positions(frames, SELECT_NOISE, rng)
+                    noisy[name].append(run_adaptive(frames, params, pos, handed_noise(frames, pos, SELECT_NOISE)))
             tracked_cache[k] = []
             for t in tgrid:
                 h = hysteresis(t)
-                runs = {name: run_tracked(seqs[name], d, args.frame_interval_s, h) for name, d in dets_of[k].items()}
-                tracked_cache[k].append({name: (count(seqs[name], r), r) for name, r in runs.items()})
+                row = {}
+                for name, d in dets_of[k].items():
+                    trk = run_tracked(seqs[name], d, args.frame_interval_s, h)
+                    f1_noisy = float(np.mean([count(seqs[name], run_tracked(seqs[name], nd, args.frame_interval_s, h))
+                                              [2 / 3].f1 for nd in noisy[name]]))
+                    row[name] = (count(seqs[name], trk), trk,
+                                 flicker(present_of[name], trk, args.frame_interval_s)["per_person_minute"], f1_noisy)
+                tracked_cache[k].append(row)
         return tracked_cache[k]
 
     def choose(sc, on: list[str]) -> int:
         return int(np.argmax([np.mean([s[n][2 / 3].f1 for n in on]) for s in sc]))
 
     def choose_tracked(sc, on: list[str]) -> int:
-        return int(np.argmax([np.mean([s[n][0][2 / 3].f1 for n in on]) for s in sc]))
+        def key(s: dict) -> tuple[int, float]:
+            goals = sum(int(s[n][3] >= s[n][0][2 / 3].f1 - NOISE_TOLERANCE) + int(s[n][2] <= truth_flicker[n] + 1e-9)
+                        for n in on)
+            return goals, float(np.mean([s[n][0][2 / 3].f1 for n in on]))
+        keys = [key(s) for s in sc]
+        return max(range(len(sc)), key=lambda i: keys[i])
 
     shipped = grid.index({k: getattr(G.AdaptiveParams(), k) for k in ADAPTIVE_GRID})
     for name in seqs:
@@ -376,7 +404,9 @@ def main(argv=None) -> int:
     md = [f"# F-formation detection ({date}, {platform.machine()}, data {root})", "",
           f"default = GroupDetector(AdaptiveParams(stride_per_scale={dp.stride_per_scale}, "
           f"mdl_per_scale2={dp.mdl_per_scale2}, proposal_sd_per_scale={dp.proposal_sd_per_scale}, "
-          f"facing_exponent={dp.facing_exponent})); the grid's choice on all real sequences: {chosen_all}. "
+          f"facing_exponent={dp.facing_exponent})), temporal state Hysteresis(window_frames={dh.window_frames}, "
+          f"window_s={dh.window_s:g}, join={dh.join}, leave={dh.leave}); the grids' choices on all real sequences: "
+          f"{chosen_all}. "
           f"floor = GCFF stride {FLOOR['stride']} m, MDL {FLOOR['mdl']} m²; ceiling = GCFF grid-searched on "
           "the sequence itself; loso = adaptive parameters chosen on the other real sequences. "
           "Singletons removed (GCFF convention); counts pooled over frames.", "",
@@ -417,8 +447,8 @@ def main(argv=None) -> int:
                f"group present in {video['frames_with_group']['default']} frames frame by frame, "
                f"{video['frames_with_group']['tracked']} tracked (from frame {video['first_tracked_frame']}, "
                f"group ids {video['group_ids']}); membership changes: truth 0, frame by frame "
-               f"{video['changes']['default']}, tracked {video['changes']['tracked']} (the join itself); after "
-               f"the join delay, per person-minute: frame by frame {video['flicker_after_join']['default']:.1f}, "
+               f"{video['changes']['default']}, tracked {video['changes']['tracked']}; from the first tracked group "
+               f"on, per person-minute: frame by frame {video['flicker_after_join']['default']:.1f}, "
                f"tracked {video['flicker_after_join']['tracked']:.1f}."]
     md += ["", f"Time per frame of 10 people: detector {timing['detector_ms']:.2f} ms, temporal state "
            f"{timing['tracker_ms']:.3f} ms (floor GCFF, same frames: {timing['floor_ms']:.2f} ms). "

@@ -78,7 +78,9 @@ def test_facing_pairs_and_scale_prior():
 
 # --- Temporal state -----------------------------------------------------------------------------
 
-H = Hysteresis(join_frames=2, join_s=0.0, leave_frames=4, leave_s=0.0, missing_frames=3, missing_s=0.0)
+# A short window for scripted sequences: frames only (window_s = 0), delays from delays_frames().
+H = Hysteresis(window_frames=4, window_s=0.0, join=0.6, leave=0.35, missing_frames=3, missing_s=0.0)
+JOIN, LEAVE = H.delays_frames()
 
 
 def run(tracker, frames, present=None):
@@ -89,58 +91,75 @@ def run(tracker, frames, present=None):
     return out
 
 
+def test_the_documented_delays():
+    # (1 - 1/4)^k: from evidence 0, 0.6 is passed on the 4th frame together; from 1, 0.35 on the 4th apart.
+    assert (JOIN, LEAVE) == (4, 4)
+    assert Hysteresis().delays_frames() == (22, 25)  # the defaults (docs/scene.md)
+
+
 def test_a_passer_by_does_not_split_two_groups():
     a, b = [1, 2, 3], [4, 5, 6]
     steady = [[a, b]] * 4
-    # Person 7 walks between the groups: for two frames the detector splits both around them.
+    # Person 7 walks between the groups: for three frames the detector splits both around them.
     passing = [[[1, 2], [3, 7], [4, 5], [6]], [[1], [2, 3, 7], [4, 5, 6]], [[1, 2, 3], [4, 7], [5, 6]]]
     out = run(GroupTracker(H), steady + passing + steady)
-    ids = set(out[3])
+    ids = set(out[0])  # seen together from the first frame, nothing against them: grouped at once
     assert len(ids) == 2
-    for k in range(3, len(out)):
+    for k in range(len(out)):
         assert set(out[k]) == ids, k  # the same two group ids throughout
         assert sorted(out[k].values()) == [a, b], k  # and 7 never joined either
-    # Frame by frame the detections changed membership many times; the state did not.
+    # Frame by frame the detections changed membership many times; the state never did.
     present = [list(range(1, 8))] * len(out)
     dets = steady + passing + steady
     assert flicker(present, dets)["changes"] > 0
-    assert flicker(present, [list(o.values()) for o in out])["changes"] == 2 * 3  # 1-3 and 4-6 confirmed once
+    assert flicker(present, [list(o.values()) for o in out])["changes"] == 0
 
 
 def test_a_new_group_appears_after_the_join_delay_with_a_stable_id():
-    out = run(GroupTracker(H), [[[1, 2]]] * 5)
-    assert out[0] == {} and out[1] == {0: [1, 2]}  # join_frames = 2
-    assert all(o == {0: [1, 2]} for o in out[1:])
+    # 1 and 2 seen apart for 6 frames, then detected together: the evidence against them has to
+    # be outweighed first.
+    frames = [[]] * 6 + [[[1, 2]]] * 8
+    out = run(GroupTracker(H), frames, [[1, 2]] * len(frames))
+    first = next(k for k, o in enumerate(out) if o)
+    assert first == 6 + JOIN - 1
+    gid = next(iter(out[first]))
+    assert all(o == {gid: [1, 2]} for o in out[first:])
+    # Two people first seen together have no evidence against them: a group at once.
+    assert run(GroupTracker(H), [[[1, 2]]] * 3, [[1, 2]] * 3)[0] == {0: [1, 2]}
 
 
 def test_a_person_who_leaves_is_dropped_after_the_leave_delay():
-    frames = [[[1, 2, 3]]] * 3 + [[[1, 2]]] * 6  # from frame 3 on, 3 stands apart (still seen)
+    frames = [[[1, 2, 3]]] * 6 + [[[1, 2]]] * 6  # from frame 6 on, 3 stands apart (still seen)
     out = run(GroupTracker(H), frames)
-    gid = next(iter(out[2]))
-    for k in range(3, 3 + H.leave_frames - 1):
+    gid = next(iter(out[0]))
+    for k in range(6, 6 + LEAVE - 1):
         assert out[k] == {gid: [1, 2, 3]}, k
-    assert out[3 + H.leave_frames - 1] == {gid: [1, 2]}  # dropped on the 4th frame apart
-    # A person out of view is dropped after the missing delay; their group keeps its id.
+    assert out[6 + LEAVE - 1] == {gid: [1, 2]}  # dropped on the 4th frame apart, the group keeps its id
+    # Detected apart only every other frame, the evidence nets out: 3 stays.
+    frames = [[[1, 2, 3]]] * 6 + [[[1, 2]], [[1, 2, 3]]] * 6
+    assert all(o == {gid: [1, 2, 3]} for o in run(GroupTracker(H), frames))
+    # Out of view, 3 stays a member (reported among the present only) until missing_frames = 3 pass.
     frames = [[[1, 2, 3]]] * 3 + [[[1, 2]]] * 5
     present = [[1, 2, 3]] * 3 + [[1, 2]] * 5
     tr = GroupTracker(H)
-    out = run(tr, frames, present)
-    assert out[-1] == {gid: [1, 2]}
-    # Out of view, 3 stays a member (reported among the present only) until missing_frames = 3 pass.
-    tr = GroupTracker(H)
     for k in range(len(frames)):
-        tr.update(float(k), present[k], frames[k])
-        # confirmed on frame 1 (join delay); gone on the 3rd frame unseen
-        assert (tr.group_of(3) == gid) == (1 <= k < 3 + H.missing_frames - 1), k
+        assert tr.update(float(k), present[k], frames[k]) == {gid: [1, 2, 3] if k < 3 else [1, 2]}
+        assert (tr.group_of(3) == gid) == (k < 3 + H.missing_frames - 1), k
 
 
-def test_seconds_and_frames_both_hold():
-    h = Hysteresis(join_frames=2, join_s=0.5, leave_frames=2, leave_s=1.0)
-    tr = GroupTracker(h)
-    # 30 fps: 2 frames are not 0.5 s; the group appears at the 16th frame (0.5 s after the first).
-    got = [tr.update(k / 30, [1, 2], [[1, 2]]) for k in range(20)]
-    first = next(k for k, g in enumerate(got) if g)
-    assert first == 15
+def test_the_window_holds_in_frames_and_in_seconds():
+    h = Hysteresis(window_frames=4, window_s=2.0, join=0.6, leave=0.35)
+
+    def frames_to_join(fps):
+        tr = GroupTracker(h)
+        for k in range(int(4 * fps)):  # 4 s apart
+            tr.update(k / fps, [1, 2], [])
+        k0 = int(4 * fps)
+        return next(k - k0 + 1 for k in range(k0, k0 + 1000) if tr.update(k / fps, [1, 2], [[1, 2]]))
+
+    # At 1 fps the window is 4 frames; at 30 fps it is 2 s = 60 frames (seconds hold, not frames).
+    assert frames_to_join(1.0) == 4
+    assert frames_to_join(30.0) == math.ceil(math.log(0.4) / math.log(1 - 1 / 60))
 
 
 # --- Position uncertainty -------------------------------------------------------------------------

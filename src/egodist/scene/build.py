@@ -239,7 +239,10 @@ def scene_from_people(
         ids_o = [scene.people[i].id for i in oriented]
         found = [[ids_o[i] for i in idx] for idx in res.members]
         if state.tracker is not None:
-            tracked = state.tracker.update(timestamp_s, ids_o, found)
+            # A track not yet confirmed (negative id, its first frame) has no history to hold and its
+            # id will change: it is grouped over time once confirmed.
+            tracked = state.tracker.update(timestamp_s, [i for i in ids_o if i >= 0],
+                                           [[i for i in f if i >= 0] for f in found])
         else:
             tracked = dict(enumerate(found))
         where = {pid: k for k, pid in enumerate(ids_o)}
