@@ -75,7 +75,7 @@ ADAPTIVE_GRID = {"stride_per_scale": (0.4, 0.5, 0.6, 0.7), "mdl_per_scale2": (0.
 TRACKER_GRID = {"window_frames": (8, 16, 24), "join": (0.5, 0.6, 0.7, 0.8), "leave": (0.25, 0.35, 0.45)}
 # Stage 2 chooses by the goals met on the sequences it chooses on (F1 at SELECT_NOISE range
 # noise within NOISE_TOLERANCE of noise-free, flicker no higher than the truth's), then by mean F1;
-# the noise for choosing is drawn with other seeds than the noise study reports.
+# the noise for choosing is drawn with other seeds than the noise study reports, twice as many draws.
 SELECT_NOISE = 0.10
 NOISE_TOLERANCE = 0.08
 THRESHOLDS = (2 / 3, 1.0)
@@ -318,7 +318,7 @@ def main(argv=None) -> int:
             noisy = {}
             for name, frames in seqs.items():
                 noisy[name] = []
-                for r in range(args.repeats):
+                for r in range(2 * args.repeats):  # twice the study's draws: the noise F1 varies much between draws
                     rng = np.random.default_rng([args.seed + 1, r, int(round(SELECT_NOISE * 1000))])
                     pos = noisy_positions(frames, SELECT_NOISE, rng)
                     noisy[name].append(run_adaptive(frames, params, pos, handed_noise(frames, pos, SELECT_NOISE)))

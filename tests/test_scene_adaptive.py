@@ -94,7 +94,7 @@ def run(tracker, frames, present=None):
 def test_the_documented_delays():
     # (1 - 1/4)^k: from evidence 0, 0.6 is passed on the 4th frame together; from 1, 0.35 on the 4th apart.
     assert (JOIN, LEAVE) == (4, 4)
-    assert Hysteresis().delays_frames() == (22, 25)  # the defaults (docs/scene.md)
+    assert Hysteresis().delays_frames() == (15, 17)  # the defaults (docs/scene.md)
 
 
 def test_a_passer_by_does_not_split_two_groups():

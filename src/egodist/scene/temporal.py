@@ -42,8 +42,8 @@ class Hysteresis:
     holds), the join / leave thresholds of the band, and the delay before an unseen person is dropped.
     The window and thresholds were chosen by leave-one-sequence-out (benchmarks/groups.py)."""
 
-    window_frames: int = 24
-    window_s: float = 24.0
+    window_frames: int = 16
+    window_s: float = 16.0
     join: float = 0.6
     leave: float = 0.35
     missing_frames: int = 3
