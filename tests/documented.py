@@ -26,10 +26,10 @@ GROUPS_F1 = {"CoffeeBreak/Seq1": (0.813, 0.425), "CoffeeBreak/Seq2": (0.904, 0.8
              "GDet/S2": (0.865, 0.702), "Synth": (0.854, None)}
 # docs/scene.md flicker table: group-membership changes per person-minute (frames 1 s apart) of the
 # ground truth, the default detector frame by frame and with the temporal state.
-GROUPS_FLICKER = {"CoffeeBreak/Seq1": (2.73, 22.04, 5.63), "CoffeeBreak/Seq2": (0.28, 6.65, 2.76),
-                  "GDet/S1": (6.22, 27.57, 3.51), "GDet/S2": (6.12, 32.29, 5.61)}
-GROUPS_DEFAULT_F1 = {"CoffeeBreak/Seq1": (0.796, 0.876), "CoffeeBreak/Seq2": (0.935, 0.950),
-                     "GDet/S1": (0.838, 0.894), "GDet/S2": (0.862, 0.938)}
+GROUPS_FLICKER = {"CoffeeBreak/Seq1": (2.73, 22.04, 2.09), "CoffeeBreak/Seq2": (0.28, 6.65, 0.50),
+                  "GDet/S1": (6.22, 27.57, 0.68), "GDet/S2": (6.12, 32.29, 1.53)}
+GROUPS_DEFAULT_F1 = {"CoffeeBreak/Seq1": (0.796, 0.882), "CoffeeBreak/Seq2": (0.935, 0.956),
+                     "GDet/S1": (0.838, 0.896), "GDet/S2": (0.862, 0.952)}
 
 # docs/calibration.md "Trying it on synthetic data" (the README's calibration line quotes it):
 # corridor(2120, px_sd=5.0, seed=1) fits k = 102.81 (SE 0.27), r_s = -0.9264; laboratory(seed=3)

@@ -198,3 +198,5 @@ def test_default_detector_and_temporal_state_reproduce_the_documented_f1(seq):
     rates = [flicker(present, g)["per_person_minute"] for g in ([f.groups for f in frames], found_all, held_all)]
     assert rates == pytest.approx(list(GROUPS_FLICKER[seq]), abs=0.01), (seq, rates)
     assert rates[2] < rates[1]  # the temporal state flickers less than the frame-by-frame detector
+    if seq != "CoffeeBreak/Seq2":  # the documented miss: 0.50 against the truth's 0.28 (7 changes, 4)
+        assert rates[2] <= rates[0]  # no more changes than the ground truth has
