@@ -19,7 +19,8 @@ frames; egodist.eval.group_metrics) of:
   - ``baseline``: people closer than 0.9 m linked, connected components;
   - ``default_tracked``: ``default`` followed by the temporal state (egodist.scene.temporal.GroupTracker,
     as `run --scene` does), annotated frames taken as --frame-interval-s apart; ``loso`` is this
-    pipeline with the adaptive parameters and the leave delay chosen on the other real sequences,
+    pipeline with the adaptive parameters (chosen per frame) and then the temporal state's window and
+    band (egodist.scene.temporal.Hysteresis) chosen on the other real sequences,
     ``loso_frame`` the per-frame detector's; ``ceiling_tracked`` the ceiling's setting with the
     temporal state;
 
@@ -69,7 +70,14 @@ CEILING_STRIDES = tuple(np.round(np.arange(0.3, 1.01, 0.1), 2))
 CEILING_MDLS = tuple(np.round(np.geomspace(0.1, 2.0, 7), 3))
 ADAPTIVE_GRID = {"stride_per_scale": (0.4, 0.5, 0.6, 0.7), "mdl_per_scale2": (0.3, 0.45, 0.65, 0.95),
                  "facing_exponent": (0.0, 2.0, 3.0)}
-LEAVE_FRAMES = (2, 3, 4)  # the temporal state's leave delay, chosen by LOSO with the rest
+# The temporal state's evidence window (frames; seconds = frames x --frame-interval-s) and band,
+# chosen by LOSO after the detector's ratios (stage 2, with the temporal state).
+TRACKER_GRID = {"window_frames": (8, 16, 24), "join": (0.5, 0.6, 0.7, 0.8), "leave": (0.25, 0.35, 0.45)}
+# Stage 2 chooses by the issue's goals met on the sequences it chooses on (F1 at SELECT_NOISE range
+# noise within NOISE_TOLERANCE of noise-free, flicker no higher than the truth's), then by mean F1;
+# the noise for choosing is drawn with other seeds than the noise study reports, twice as many draws.
+SELECT_NOISE = 0.10
+NOISE_TOLERANCE = 0.08
 THRESHOLDS = (2 / 3, 1.0)
 
 
@@ -209,7 +217,7 @@ def video_flicker(n: int = 30, fps: float = 30.0) -> dict:
             np.zeros(0, int), np.zeros((0, 2)), np.zeros(0), [])
         fresh.append([[people[i]["id"] for i in m] for m in res.members])
     interval = 1.0 / fps
-    k0 = next((k for k, g in enumerate(tracked) if g), len(tracked))  # after the join delay
+    k0 = next((k for k, g in enumerate(tracked) if g), len(tracked))  # the first frame with a tracked group
     return {"frames": len(recs), "fps": fps,
             "frames_with_group": {"default": sum(1 for g in fresh if g), "tracked": sum(1 for g in tracked if g)},
             "first_tracked_frame": k0,
@@ -279,32 +287,79 @@ def main(argv=None) -> int:
         table[name]["ceiling_tracked"] = prf(count(frames, run_tracked(
             frames, run_gcff(frames, **best[1]), args.frame_interval_s)))
         print(f"ceiling {name}: {best[0][2 / 3].f1:.3f} at {best[1]}", file=sys.stderr)
-    # Leave-one-sequence-out over the adaptive detector's grid.
-    # Per frame (`egodist scene` on an image) and with the temporal state (`run --scene`), whose
-    # leave delay is chosen with the rest.
+    # Leave-one-sequence-out over the adaptive detector's grid, per frame (`egodist scene` on an
+    # image). With the temporal state (`run --scene`) in two stages, both on the other real
+    # sequences only: the detector's ratios as chosen per frame, then the temporal state's window
+    # and band given that detector.
     grid = [dict(zip(ADAPTIVE_GRID, v, strict=True)) for v in itertools.product(*ADAPTIVE_GRID.values())]
+    tgrid = [dict(zip(TRACKER_GRID, v, strict=True)) for v in itertools.product(*TRACKER_GRID.values())]
+    dets_of: list[dict[str, list]] = []
     scores: list[dict[str, dict[float, Counts]]] = []
-    tgrid: list[dict] = []
-    tscores: list[dict[str, dict[float, Counts]]] = []
     for p in grid:
         params = G.AdaptiveParams(**p)
         dets = {name: run_adaptive(frames, params) for name, frames in seqs.items()}
+        dets_of.append(dets)
         scores.append({name: count(seqs[name], d) for name, d in dets.items()})
-        for lf in LEAVE_FRAMES:
-            h = Hysteresis(leave_frames=lf, leave_s=0.0)
-            tgrid.append({**p, "leave_frames": lf})
-            tscores.append({name: count(seqs[name], run_tracked(seqs[name], d, args.frame_interval_s, h))
-                            for name, d in dets.items()})
+
+    def hysteresis(t: dict) -> Hysteresis:
+        return Hysteresis(window_frames=t["window_frames"], window_s=t["window_frames"] * args.frame_interval_s,
+                          join=t["join"], leave=t["leave"])
+
+    tracked_cache: dict[int, list[dict]] = {}
+    present_of = {name: [f.ids.tolist() for f in frames] for name, frames in seqs.items()}
+    truth_flicker = {name: flicker(present_of[name], [[g for g in f.groups if len(g) >= 2] for f in frames],
+                                   args.frame_interval_s)["per_person_minute"] for name, frames in seqs.items()}
+
+    def tracked_scores(k: int) -> list[dict]:
+        """The temporal state's grid on detector setting k: per tracker setting {name: (counts,
+        tracked groups, flicker per person-minute, mean F1 at SELECT_NOISE over the choosing draws)}."""
+        if k not in tracked_cache:
+            params = G.AdaptiveParams(**grid[k])
+            noisy = {}
+            for name, frames in seqs.items():
+                noisy[name] = []
+                for r in range(2 * args.repeats):  # twice the study's draws: the noise F1 varies much between draws
+                    rng = np.random.default_rng([args.seed + 1, r, int(round(SELECT_NOISE * 1000))])
+                    pos = noisy_positions(frames, SELECT_NOISE, rng)
+                    noisy[name].append(run_adaptive(frames, params, pos, handed_noise(frames, pos, SELECT_NOISE)))
+            tracked_cache[k] = []
+            for t in tgrid:
+                h = hysteresis(t)
+                row = {}
+                for name, d in dets_of[k].items():
+                    trk = run_tracked(seqs[name], d, args.frame_interval_s, h)
+                    f1_noisy = float(np.mean([count(seqs[name], run_tracked(seqs[name], nd, args.frame_interval_s, h))
+                                              [2 / 3].f1 for nd in noisy[name]]))
+                    row[name] = (count(seqs[name], trk), trk,
+                                 flicker(present_of[name], trk, args.frame_interval_s)["per_person_minute"], f1_noisy)
+                tracked_cache[k].append(row)
+        return tracked_cache[k]
 
     def choose(sc, on: list[str]) -> int:
         return int(np.argmax([np.mean([s[n][2 / 3].f1 for n in on]) for s in sc]))
 
+    def choose_tracked(sc, on: list[str]) -> int:
+        def key(s: dict) -> tuple[int, float]:
+            goals = sum(int(s[n][3] >= s[n][0][2 / 3].f1 - NOISE_TOLERANCE) + int(s[n][2] <= truth_flicker[n] + 1e-9)
+                        for n in on)
+            return goals, float(np.mean([s[n][0][2 / 3].f1 for n in on]))
+        keys = [key(s) for s in sc]
+        return max(range(len(sc)), key=lambda i: keys[i])
+
+    shipped = grid.index({k: getattr(G.AdaptiveParams(), k) for k in ADAPTIVE_GRID})
     for name in seqs:
         others = [n for n in real if n != name]
-        k, kt = choose(scores, others), choose(tscores, others)
+        k = choose(scores, others)
+        ts = tracked_scores(k)
+        kt = choose_tracked(ts, others)
         table[name]["loso_frame"] = {**prf(scores[k][name]), "params": grid[k], "chosen_on": others}
-        table[name]["loso"] = {**prf(tscores[kt][name]), "params": tgrid[kt], "chosen_on": others}
-    chosen_all = {"per_frame": grid[choose(scores, real)], "tracked": tgrid[choose(tscores, real)]}
+        table[name]["loso"] = {**prf(ts[kt][name][0]), "params": {**grid[k], **tgrid[kt]}, "chosen_on": others}
+        table[name]["_loso_trk"] = ts[kt][name][1]
+    k_all = choose(scores, real)
+    chosen_all = {"per_frame": grid[k_all],
+                  "tracked_two_stage": {**grid[k_all], **tgrid[choose_tracked(tracked_scores(k_all), real)]},
+                  "tracked_with_shipped_detector": {**grid[shipped],
+                                                    **tgrid[choose_tracked(tracked_scores(shipped), real)]}}
 
     # Temporal state and flicker.
     for name, frames in seqs.items():
@@ -312,9 +367,10 @@ def main(argv=None) -> int:
         trk = run_tracked(frames, dflt, args.frame_interval_s)
         table[name]["default_tracked"] = prf(count(frames, trk))
         truth = [[g for g in f.groups if len(g) >= 2] for f in frames]
+        loso_trk = table[name].pop("_loso_trk")
         table[name]["flicker"] = {
             key: flicker([f.ids.tolist() for f in frames], dets, args.frame_interval_s)
-            for key, dets in (("truth", truth), ("default", dflt), ("tracked", trk))}
+            for key, dets in (("truth", truth), ("default", dflt), ("tracked", trk), ("loso", loso_trk))}
 
     # Range-noise study.
     noise: dict[str, dict] = {}
@@ -344,10 +400,13 @@ def main(argv=None) -> int:
 
     date = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     dp = G.AdaptiveParams()
+    dh = Hysteresis()
     md = [f"# F-formation detection ({date}, {platform.machine()}, data {root})", "",
           f"default = GroupDetector(AdaptiveParams(stride_per_scale={dp.stride_per_scale}, "
           f"mdl_per_scale2={dp.mdl_per_scale2}, proposal_sd_per_scale={dp.proposal_sd_per_scale}, "
-          f"facing_exponent={dp.facing_exponent})); the grid's choice on all real sequences: {chosen_all}. "
+          f"facing_exponent={dp.facing_exponent})), temporal state Hysteresis(window_frames={dh.window_frames}, "
+          f"window_s={dh.window_s:g}, join={dh.join}, leave={dh.leave}); the grids' choices on all real sequences: "
+          f"{chosen_all}. "
           f"floor = GCFF stride {FLOOR['stride']} m, MDL {FLOOR['mdl']} m²; ceiling = GCFF grid-searched on "
           "the sequence itself; loso = adaptive parameters chosen on the other real sequences. "
           "Singletons removed (GCFF convention); counts pooled over frames.", "",
@@ -366,11 +425,11 @@ def main(argv=None) -> int:
                   f"{a['precision']:.3f} / {a['recall']:.3f} | {r['default']['1.0']['f1']:.3f} |")
     md += ["", "LOSO choices (tracked): " + "; ".join(f"{n}: {table[n]['loso']['params']}" for n in seqs), "",
            f"## Flicker: group-membership changes per person-minute (frames {args.frame_interval_s:g} s apart)", "",
-           "| sequence | truth | default, frame by frame | tracked |", "|---|---|---|---|"]
+           "| sequence | truth | default, frame by frame | tracked | loso, tracked |", "|---|---|---|---|---|"]
     for name, r in table.items():
         fl = r["flicker"]
         md.append(f"| {name} | {fl['truth']['per_person_minute']:.2f} | {fl['default']['per_person_minute']:.2f} | "
-                  f"{fl['tracked']['per_person_minute']:.2f} |")
+                  f"{fl['tracked']['per_person_minute']:.2f} | {fl['loso']['per_person_minute']:.2f} |")
     md += ["", f"## F1 (T=2/3) vs relative range noise (camera {CAMERA_STANDOFF_M} m outside the scene; "
            f"{args.repeats} repeats, mean ± SD)", "",
            "| sequence | detector | " + " | ".join(f"{int(s * 100)}%" for s in NOISE_LEVELS) + " |",
@@ -388,8 +447,8 @@ def main(argv=None) -> int:
                f"group present in {video['frames_with_group']['default']} frames frame by frame, "
                f"{video['frames_with_group']['tracked']} tracked (from frame {video['first_tracked_frame']}, "
                f"group ids {video['group_ids']}); membership changes: truth 0, frame by frame "
-               f"{video['changes']['default']}, tracked {video['changes']['tracked']} (the join itself); after "
-               f"the join delay, per person-minute: frame by frame {video['flicker_after_join']['default']:.1f}, "
+               f"{video['changes']['default']}, tracked {video['changes']['tracked']}; from the first tracked group "
+               f"on, per person-minute: frame by frame {video['flicker_after_join']['default']:.1f}, "
                f"tracked {video['flicker_after_join']['tracked']:.1f}."]
     md += ["", f"Time per frame of 10 people: detector {timing['detector_ms']:.2f} ms, temporal state "
            f"{timing['tracker_ms']:.3f} ms (floor GCFF, same frames: {timing['floor_ms']:.2f} ms). "
@@ -404,6 +463,9 @@ def main(argv=None) -> int:
               "chosen_on_all_real": chosen_all, "floor": FLOOR, "baseline_threshold_m": BASELINE_THRESHOLD_M,
               "ceiling_grid": {"stride": list(map(float, CEILING_STRIDES)), "mdl": list(map(float, CEILING_MDLS))},
               "adaptive_grid": {k: list(v) for k, v in ADAPTIVE_GRID.items()},
+              "tracker_grid": {k: list(v) for k, v in TRACKER_GRID.items()},
+              "tracker_default": {"window_frames": dh.window_frames, "window_s": dh.window_s, "join": dh.join,
+                                  "leave": dh.leave, "missing_frames": dh.missing_frames, "missing_s": dh.missing_s},
               "bearing_sd_rad": BEARING_SD_RAD, "frame_interval_s": args.frame_interval_s}
     atomic_write_text(out / "results.json", json.dumps(
         {"date": date, "machine": platform.machine(), "data": str(root), "params": params,
