@@ -40,10 +40,14 @@ import numpy as np
 class Hysteresis:
     """Parameters of ``GroupTracker``: the evidence window (frames AND seconds: the longer one
     holds), the join / leave thresholds of the band, and the delay before an unseen person is dropped.
-    The window and thresholds were chosen by leave-one-sequence-out (benchmarks/groups.py)."""
+    The window in frames and the thresholds were chosen by leave-one-sequence-out (benchmarks/groups.py,
+    whose annotated frames are about 1 s apart, so the frames bound the window there); the window in
+    seconds, which bounds it in a live stream, is set by judgement: at 30 fps a group then forms in
+    about 3.7 s and a member leaves in about 4.2 s, where a 16 s window would take 15 s and 17 s, too
+    slow for a robot walking up to a group."""
 
     window_frames: int = 16
-    window_s: float = 16.0
+    window_s: float = 4.0
     join: float = 0.6
     leave: float = 0.35
     missing_frames: int = 3
