@@ -64,8 +64,9 @@ class CameraPose:
         return f"tf:{self.base_frame}->{self.camera_frame}"
 
     def to_dict(self) -> dict[str, Any]:
-        return {"pitch_deg": round(self.pitch_deg, 3), "roll_deg": round(self.roll_deg, 3),
-                "height_m": round(self.height_m, 4), "base_frame": self.base_frame,
+        # + 0.0: no "-0.0" in the records
+        return {"pitch_deg": round(self.pitch_deg, 3) + 0.0, "roll_deg": round(self.roll_deg, 3) + 0.0,
+                "height_m": round(self.height_m, 4) + 0.0, "base_frame": self.base_frame,
                 "camera_frame": self.camera_frame}
 
 
