@@ -22,6 +22,8 @@ from scipy.spatial.transform import Rotation
 
 from egodist.errors import EgodistError
 
+# The ROS 2 type of /tf and /tf_static.
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 # How long a moving joint's transforms are kept (tf2's default buffer is 10 s).
 BUFFER_S = 10.0
 # A moving transform this much older or newer than the image is not used for it.

@@ -17,6 +17,7 @@ import cv2
 import pytest
 
 import streamkit as kit
+from batchkit import wait_for_lines
 from fuzzkit import REPO, fingerprint, leftovers
 
 FAST = ["--hfov", "60", "--input-size", "192"]
@@ -228,18 +229,6 @@ def _start(*argv, cwd=None):
                             stderr=subprocess.PIPE, text=True, env=env(), cwd=cwd)
 
 
-def _wait_for_lines(path: Path, n: int, proc, timeout=60.0) -> None:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if path.exists() and path.read_bytes().count(b"\n") >= n:
-            return
-        if proc.poll() is not None:
-            pytest.fail(f"ended before {n} lines: {proc.returncode} {proc.stderr.read()}")
-        time.sleep(0.01)
-    proc.kill()
-    pytest.fail("no output in time")
-
-
 @pytest.fixture(scope="module")
 def long_video(tmp_path_factory, frames):
     p = tmp_path_factory.mktemp("long") / "long.mp4"
@@ -251,7 +240,7 @@ def long_video(tmp_path_factory, frames):
 def test_a_run_killed_then_appended_keeps_a_valid_log_and_no_dead_temp(cli, long_video, tmp_path, sig):
     log, vid = tmp_path / "log.jsonl", tmp_path / "annotated.mp4"
     p = _start("run", long_video, *FAST, "--out", log, "--video-out", vid, "--quiet")
-    _wait_for_lines(log, 3, p)
+    wait_for_lines(log, 3, p, timeout=60.0)
     p.send_signal(sig)
     _, err = p.communicate(timeout=60)
     assert "Traceback" not in err
@@ -284,7 +273,7 @@ def test_an_estimate_interrupted_keeps_its_finished_records_in_the_partial_file(
     target.write_text("the previous run's result\n")
     partial = tmp_path / "people.jsonl.partial"
     p = _start("estimate", d, *FAST, "--out", target, "--quiet")
-    _wait_for_lines(partial, 1, p)
+    wait_for_lines(partial, 1, p, timeout=60.0)
     p.send_signal(sig)
     _, err = p.communicate(timeout=60)
     assert "Traceback" not in err

@@ -33,7 +33,7 @@ PAPER_SYSTEMATIC_LOG_SD = math.sqrt(float(ADULTS.log_cov[_I, _I] + ADULTS.conven
 # it 0-8% longer with the person's yaw; uniform over that range, an SD of 2.3% that changes as the
 # person turns (not constant along a track).
 VIEW_LOG_SD = 0.023
-# ... and on average 3.8% longer (the mean over yaws of log(hypot(L, offset cos yaw) / L)): with k
+# ... and on average 3.9% longer (the mean over yaws of log(hypot(L, offset cos yaw) / L)): with k
 # derived from the focal length (k = fx L, L the vertical ANSUR length) Equation 1 then reads that
 # much near, so the interval for the true depth sits that much farther (the estimate stays Equation
 # 1's). A fitted k (the paper's own, `egodist fit`) has the people's mean view in it: no shift.

@@ -72,36 +72,39 @@ def read_h36m(root: str | Path) -> list[GroundTruthImage]:
     return frames
 
 
-def read_h36m_distortion(path: Path) -> dict[str, Distortion]:
-    """"SUBJECT_CAMERA" -> plumb_bob distortion (k1 k2 p1 p2 k3) from cameras_used.json; {} without it."""
+def _per_camera(path: Path, read, what: str) -> dict:
+    """"SUBJECT_CAMERA" -> read(camera's entry) for each camera of cameras_used.json that has it
+    (``read`` returns None for one without it); {} without the file; DatasetError naming ``what``."""
     if not path.exists():
         return {}
     try:
         cams = json.loads(path.read_text(encoding="utf-8"))
         out = {}
         for key, cam in cams.items():
-            (k1, k2, k3), (p1, p2) = cam["k"], cam["p"]
-            out[str(key)] = Distortion("plumb_bob", (k1, k2, p1, p2, k3))
+            value = read(cam)
+            if value is not None:
+                out[str(key)] = value
         return out
     except (OSError, ValueError, KeyError, TypeError, AttributeError, CameraError) as exc:
-        raise DatasetError(f"{path}: cannot read each camera's k [k1, k2, k3] and p [p1, p2] "
-                           f"({type(exc).__name__}: {exc})") from None
+        raise DatasetError(f"{path}: cannot read each camera's {what} ({type(exc).__name__}: {exc})") from None
+
+
+def read_h36m_distortion(path: Path) -> dict[str, Distortion]:
+    """"SUBJECT_CAMERA" -> plumb_bob distortion (k1 k2 p1 p2 k3) from cameras_used.json; {} without it."""
+    def read(cam) -> Distortion:
+        (k1, k2, k3), (p1, p2) = cam["k"], cam["p"]
+        return Distortion("plumb_bob", (k1, k2, p1, p2, k3))
+
+    return _per_camera(path, read, "k [k1, k2, k3] and p [p1, p2]")
 
 
 def read_h36m_pitch(path: Path) -> dict[str, float]:
     """"SUBJECT_CAMERA" -> camera pitch below the horizon, degrees, from each camera's R in
     cameras_used.json; {} without the file, a camera without R left out."""
-    if not path.exists():
-        return {}
-    try:
-        cams = json.loads(path.read_text(encoding="utf-8"))
-        out = {}
-        for key, cam in cams.items():
-            if "R" not in cam:
-                continue
-            r = np.asarray(cam["R"], dtype=float).reshape(3, 3)
-            out[str(key)] = float(np.degrees(np.arcsin(np.clip(-r[2, 2], -1.0, 1.0))))
-        return out
-    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
-        raise DatasetError(f"{path}: cannot read each camera's R (3x3, row-major) "
-                           f"({type(exc).__name__}: {exc})") from None
+    def read(cam) -> float | None:
+        if "R" not in cam:
+            return None
+        r = np.asarray(cam["R"], dtype=float).reshape(3, 3)
+        return float(np.degrees(np.arcsin(np.clip(-r[2, 2], -1.0, 1.0))))
+
+    return _per_camera(path, read, "R (3x3, row-major)")

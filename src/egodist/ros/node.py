@@ -25,11 +25,10 @@ from typing import Any
 import numpy as np
 
 from egodist.camera import CameraError, Distortion
-from egodist.extrinsics import CameraPose, TransformError, camera_pose
+from egodist.extrinsics import TF_MESSAGE, CameraPose, TransformError, TransformTree, camera_pose
 from egodist.sources.base import Frame, Intrinsics
 
 REPORT_EVERY_S = 5.0
-TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 IMAGE_ENCODINGS = ("rgb8", "bgr8", "mono8", "mono16")
 
 
@@ -194,7 +193,6 @@ class RosNode:
         self.info_sub = participant.subscriber(config.camera_info_topic, "sensor_msgs/msg/CameraInfo",
                                                sensor_data_qos())
         # TF: the camera's pitch and height on the robot at each image (egodist.extrinsics), unless --pitch
-        from egodist.extrinsics import TransformTree
         from egodist.ros.qos import tf_qos, tf_static_qos
 
         self.tf = TransformTree()

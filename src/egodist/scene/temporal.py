@@ -126,7 +126,8 @@ class GroupTracker:
         for i, a in enumerate(people):
             for j in range(i + 1, n):
                 ev[i, j] = ev[j, i] = self.pairs[(a, people[j])].together
-        gid = np.array([self.group_of(p) if self.group_of(p) is not None else -1 - k for k, p in enumerate(people)])
+        group = {pid: g.id for g in self.groups.values() for pid in g.members}
+        gid = np.array([group.get(p, -1 - k) for k, p in enumerate(people)])
         apart = (gid[:, None] != gid[None, :]).astype(float)  # not in one tracked group now
         clusters = [[i] for i in range(n)]
         while len(clusters) > 1:

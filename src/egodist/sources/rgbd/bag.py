@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from egodist.camera import CameraError, Distortion
-from egodist.extrinsics import CameraPose, TransformError, TransformTree, camera_pose
+from egodist.extrinsics import TF_MESSAGE, CameraPose, TransformError, TransformTree, camera_pose
 from egodist.sources.base import Intrinsics, SourceError
 from egodist.sources.images import _truncation, to_bgr8
 from egodist.sources.rgbd.depth import depth_from_raw
@@ -29,7 +29,6 @@ from egodist.sources.rgbd.timing import pair_streams
 IMAGE = "sensor_msgs/msg/Image"
 COMPRESSED = "sensor_msgs/msg/CompressedImage"
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
-TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 DEPTH_ENCODINGS = {"16UC1", "mono16", "32FC1"}
 # encoding -> (dtype, channels)
 ENCODINGS = {
