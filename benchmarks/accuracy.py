@@ -49,7 +49,7 @@ sys.path.insert(0, str(ROOT / "src"))
 from egodist.atomic import atomic_write_bytes, atomic_write_text  # noqa: E402
 from egodist.estimator import people_from_poses  # noqa: E402
 from egodist.eval import READERS, DatasetError, box_iou, data_root  # noqa: E402
-from egodist.eval.calibration_metrics import LEVELS, pit_histogram, pit_of_interval, reliability  # noqa: E402
+from egodist.eval.calibration_metrics import LEVELS, count_range, pit_histogram, pit_of_interval, reliability  # noqa: E402
 from egodist.sources.images import ImageError, read_image  # noqa: E402
 
 METHODS = ("paper", "torso", "fused")
@@ -408,7 +408,8 @@ def calibration_people(rows, method):
 
 def calibration_table(rows_by_config):
     """Per config, set and method: n, coverage of the reported 68% / 95% intervals, mean PIT; and pooled."""
-    lines = ["| config | set | method | n | coverage68 | coverage95 | mean PIT | PITs |", "|" + "---|" * 8]
+    lines = ["| config | set | method | n | coverage68 | coverage95 | calibrated would hold (68% / 95%) | consistent | "
+             "mean PIT | PITs |", "|" + "---|" * 10]
     for label, rows in rows_by_config.items():
         sets = sorted({r["dataset"] for r in rows})
         for gname in sets + ["pooled"]:
@@ -417,14 +418,15 @@ def calibration_table(rows_by_config):
                 n = len(people)
                 name = f"**{gname}**" if gname == "pooled" else gname
                 if not n:
-                    lines.append(f"| {label} | {name} | {m} | 0 | - | - | - | |")
+                    lines.append(f"| {label} | {name} | {m} | 0 | - | - | - | - | - | |")
                     continue
-                c68 = 100 * sum(p[1] for p in people) / n
-                c95 = 100 * sum(p[2] for p in people) / n
+                k68, k95 = sum(p[1] for p in people), sum(p[2] for p in people)
+                r68, r95 = count_range(n, 0.68), count_range(n, 0.95)
+                ok = r68[0] <= k68 <= r68[1] and r95[0] <= k95 <= r95[1]
                 pits = sorted(p[3] for p in people)
-                lines.append(f"| {label} | {name} | {m} | {n} | {c68:.0f}% ({sum(p[1] for p in people)}/{n}) | "
-                             f"{c95:.0f}% ({sum(p[2] for p in people)}/{n}) | {np.mean(pits):.2f} | "
-                             f"{' '.join(f'{u:.2f}' for u in pits)} |")
+                lines.append(f"| {label} | {name} | {m} | {n} | {100 * k68 / n:.0f}% ({k68}/{n}) | "
+                             f"{100 * k95 / n:.0f}% ({k95}/{n}) | {r68[0]}-{r68[1]} / {r95[0]}-{r95[1]} | "
+                             f"{'yes' if ok else 'no'} | {np.mean(pits):.2f} | {' '.join(f'{u:.2f}' for u in pits)} |")
     return "\n".join(lines)
 
 
@@ -604,7 +606,11 @@ def main(argv=None) -> int:
               "the method's log-normal (median depth_m, log-SD from the 68% interval, each side its own: "
               "uniform on [0, 1] when calibrated, mean 0.5; below 0.5 the estimates read far). "
               f"calibration.png: observed coverage of the central {LEVELS[0]:.0%}..{LEVELS[-1]:.0%} "
-              "intervals (from the PITs), pooled over sets, and the PIT histogram.", "",
+              "intervals (from the PITs), pooled over sets, and the PIT histogram. Calibrated would hold: "
+              "how many of the n people calibrated 68% / 95% intervals hold in 95% of samples (central binomial "
+              "range, egodist.eval.calibration_metrics.count_range); consistent: both counts inside it. On a "
+              "few people a coverage moves in steps of 1/n and cannot land in 63-73% / 92-98%; this is the "
+              "test that n allows.", "",
               calibration_table(rows_by_config),
               "", "### Noise scale by leave-one-dataset-out", "",
               "Each method's one tunable, a factor on the keypoint-noise SD, chosen on the other sets "

@@ -27,9 +27,10 @@ frames; egodist.eval.group_metrics) of:
 then flicker (group-membership changes per person-minute: a person whose set of co-members differs
 from the previous frame's) of the ground truth, of ``default`` frame by frame and of ``tracked``;
 the range-noise study: positions pushed along the ray from a camera 2 m outside the scene by (1 + e),
-e ~ N(0, s), s in {0, 5, 10, 15, 20, 30}% (seeded repeats), F1 at T = 2/3 of ``floor``, of ``default``
-ignoring the noise and of ``default`` handed the noise as egodist hands it (SD s * range along the
-ray, 0.01 * range across it: egodist.scene.groups.ray_covariance); and the time per frame of 10 people.
+e ~ N(0, s), s in {0, 5, 10, 15, 20, 30}% (seeded repeats: --repeats, and --goal-repeats at the
+goal's 10%), F1 at T = 2/3 of ``floor``, of ``default`` ignoring the noise and of ``default`` handed
+the noise as egodist hands it (SD s * range along the ray, 0.01 * range across it:
+egodist.scene.groups.ray_covariance); the goals met per sequence; and the time per frame of 10 people.
 
 Prints a Markdown table and writes results.md and results.json to --out; results[<sequence>]
 ["default"]["0.667"] (and "1.0") hold tp, fp, fn, precision, recall, f1; the other detectors under
@@ -236,6 +237,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "out" / "bench-groups"), help="output folder")
     ap.add_argument("--units-per-metre", type=float, default=100.0, help="annotation units per metre (cm: 100)")
     ap.add_argument("--repeats", type=int, default=5, help="noise repeats per level (default 5)")
+    ap.add_argument("--goal-repeats", type=int, default=20,
+                    help="noise repeats at the goal's level, 10%% (default 20: one draw's F1 varies by up to "
+                         "0.1 on Seq1, so 5 draws leave the goal's figure uncertain by about 0.04)")
     ap.add_argument("--frame-interval-s", type=float, default=1.0,
                     help="time between annotated frames for the temporal state and flicker per minute "
                          "(default 1 s; the annotations give frame numbers only)")
@@ -379,7 +383,7 @@ def main(argv=None) -> int:
         for s in NOISE_LEVELS:
             f1: dict[str, list[float]] = {"floor": [], "ignores": [], "given": [], "ignores_tracked": [],
                                           "given_tracked": []}
-            reps = 1 if s == 0 else args.repeats
+            reps = 1 if s == 0 else max(args.repeats, args.goal_repeats) if s == SELECT_NOISE else args.repeats
             for r in range(reps):
                 rng = np.random.default_rng([args.seed, r, int(round(s * 1000))])
                 pos = noisy_positions(frames, s, rng)
@@ -392,6 +396,8 @@ def main(argv=None) -> int:
                 f1["given_tracked"].append(count(frames, run_tracked(frames, given, args.frame_interval_s))[2 / 3].f1)
             noise[name][f"{s:.2f}"] = {**{f"{k}_f1_mean": float(np.mean(v)) for k, v in f1.items()},
                                        **{f"{k}_f1_sd": float(np.std(v)) for k, v in f1.items()},
+                                       **{f"{k}_f1_se": float(np.std(v, ddof=1) / np.sqrt(len(v))) if len(v) > 1
+                                          else 0.0 for k, v in f1.items()},
                                        "repeats": reps}
         table[name]["noise"] = noise[name]
     timing = ten_people_ms()
@@ -431,7 +437,8 @@ def main(argv=None) -> int:
         md.append(f"| {name} | {fl['truth']['per_person_minute']:.2f} | {fl['default']['per_person_minute']:.2f} | "
                   f"{fl['tracked']['per_person_minute']:.2f} | {fl['loso']['per_person_minute']:.2f} |")
     md += ["", f"## F1 (T=2/3) vs relative range noise (camera {CAMERA_STANDOFF_M} m outside the scene; "
-           f"{args.repeats} repeats, mean ± SD)", "",
+           f"{args.repeats} repeats, {max(args.repeats, args.goal_repeats)} at {int(SELECT_NOISE * 100)}%; "
+           "mean ± SD)", "",
            "| sequence | detector | " + " | ".join(f"{int(s * 100)}%" for s in NOISE_LEVELS) + " |",
            "|" + "---|" * (2 + len(NOISE_LEVELS))]
     for name in seqs:
@@ -442,6 +449,21 @@ def main(argv=None) -> int:
             cells = " | ".join(f"{noise[name][f'{s:.2f}'][f'{key}_f1_mean']:.3f} ± "
                                f"{noise[name][f'{s:.2f}'][f'{key}_f1_sd']:.3f}" for s in NOISE_LEVELS)
             md.append(f"| {name} | {label} | {cells} |")
+    lvl = f"{SELECT_NOISE:.2f}"
+    md += ["", f"## Goals: `run --scene` (default + temporal state, noise handed over) at {int(SELECT_NOISE * 100)}% "
+           f"range noise within {NOISE_TOLERANCE} of noise-free; flicker no higher than the truth's", "",
+           "| sequence | F1 noise-free | F1 at 10% (mean ± SE, draws) | change | within | flicker truth / tracked | "
+           "no higher |", "|---|---|---|---|---|---|---|"]
+    for name in seqs:
+        n0 = noise[name]["0.00"]["given_tracked_f1_mean"]
+        nz = noise[name][lvl]
+        fl = table[name]["flicker"]
+        ft, fk = fl["truth"]["per_person_minute"], fl["tracked"]["per_person_minute"]
+        md.append(f"| {name}{' (synthetic)' if table[name]['synthetic'] else ''} | {n0:.3f} | "
+                  f"{nz['given_tracked_f1_mean']:.3f} ± {nz['given_tracked_f1_se']:.3f} ({nz['repeats']}) | "
+                  f"{nz['given_tracked_f1_mean'] - n0:+.3f} | "
+                  f"{'yes' if nz['given_tracked_f1_mean'] >= n0 - NOISE_TOLERANCE else 'no'} | "
+                  f"{ft:.2f} / {fk:.2f} | {'yes' if fk <= ft + 1e-9 else 'no'} |")
     if video is not None and "error" not in video:
         md += ["", f"Real video ({video['frames']} frames at {video['fps']:g} fps, two people standing still): "
                f"group present in {video['frames_with_group']['default']} frames frame by frame, "

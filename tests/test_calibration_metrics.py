@@ -11,6 +11,7 @@ from egodist.distance.intervals import Z68, Z95, log_interval, log_intervals
 from egodist.eval.calibration_metrics import (
     LEVELS,
     central_interval,
+    count_range,
     coverage,
     level_of_z,
     log_sds_of_interval,
@@ -99,3 +100,12 @@ def test_reliability_agrees_with_coverage_of_central_intervals():
 
 def test_pit_histogram_bins():
     assert pit_histogram([0.0, 0.05, 0.1, 0.55, 0.999, 1.0], bins=10) == [2, 1, 0, 0, 0, 1, 0, 0, 0, 2]
+
+
+def test_count_range_is_the_central_binomial_range():
+    # Binomial(8, 0.68): P(X <= 2) = 0.016 < 0.025 <= P(X <= 3) = 0.075, and P(X <= 7) = 0.954 < 0.975.
+    assert count_range(8, 0.68) == (3, 8)
+    assert count_range(4, 0.95) == (3, 4)  # P(X <= 2) = 0.014, P(X <= 3) = 0.185 < 0.975
+    assert count_range(0, 0.68) == (0, 0)
+    lo, hi = count_range(2000, 0.68)
+    assert lo < 0.68 * 2000 < hi and hi - lo < 0.05 * 2000

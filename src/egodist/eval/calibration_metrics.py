@@ -12,7 +12,9 @@ log-normal itself).
 - PIT: the truth's quantile under the method's distribution, Phi(log(truth / depth) / s_side);
   calibrated intervals give PITs uniform on [0, 1] (mean 0.5; below 0.5: the estimates read far);
 - reliability curve: for nominal central levels p, the share of people inside the central p
-  interval, which is |2 PIT - 1| <= p.
+  interval, which is |2 PIT - 1| <= p;
+- expected count range: how many of n people a calibrated p interval holds in 95% of samples
+  (binomial), so a coverage measured on a handful of people can be read against it.
 """
 
 from __future__ import annotations
@@ -98,3 +100,14 @@ def pit_histogram(pits: Sequence[float], bins: int = 10) -> list[int]:
     for u in pits:
         counts[min(int(u * bins), bins - 1)] += 1
     return counts
+
+
+def count_range(n: int, level: float, mass: float = 0.95) -> tuple[int, int]:
+    """(lo, hi): a calibrated ``level`` interval holds between lo and hi of ``n`` independent people
+    with probability at least ``mass`` (the central binomial range; (0, 0) when n is 0)."""
+    if n <= 0:
+        return 0, 0
+    from scipy.stats import binom
+
+    tail = (1.0 - mass) / 2.0
+    return int(binom.ppf(tail, n, level)), int(binom.ppf(1.0 - tail, n, level))
