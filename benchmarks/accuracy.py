@@ -456,6 +456,12 @@ def plot_calibration(rows_by_config, path):
                         label=f"{m} (n = {len(pits)} people)")
             pit_sets.append(pits)
             names.append(f"{m} (n = {len(pits)})")
+        if pit_sets:  # what a calibrated method's curve may do on this few people (binomial, 95%)
+            n = max(len(p) for p in pit_sets)
+            band = [count_range(n, p) for p in LEVELS]
+            rel_ax.fill_between([100 * p for p in LEVELS], [100 * lo / n for lo, _ in band],
+                                [100 * hi / n for _, hi in band], color="0.85", zorder=0,
+                                label=f"calibrated, 95% of samples of {n}")
         rel_ax.set_xlim(0, 100), rel_ax.set_ylim(0, 102)
         rel_ax.set_xlabel("nominal central-interval level (%)")
         rel_ax.set_ylabel("observed coverage (% of people)")
@@ -606,7 +612,8 @@ def main(argv=None) -> int:
               "the method's log-normal (median depth_m, log-SD from the 68% interval, each side its own: "
               "uniform on [0, 1] when calibrated, mean 0.5; below 0.5 the estimates read far). "
               f"calibration.png: observed coverage of the central {LEVELS[0]:.0%}..{LEVELS[-1]:.0%} "
-              "intervals (from the PITs), pooled over sets, and the PIT histogram. Calibrated would hold: "
+              "intervals (from the PITs), pooled over sets, with the band a calibrated method's curve stays "
+              "in on that many people in 95% of samples, and the PIT histogram. Calibrated would hold: "
               "how many of the n people calibrated 68% / 95% intervals hold in 95% of samples (central binomial "
               "range, egodist.eval.calibration_metrics.count_range); consistent: both counts inside it. On a "
               "few people a coverage moves in steps of 1/n and cannot land in 63-73% / 92-98%; this is the "
