@@ -24,6 +24,8 @@ from egodist.errors import EgodistError
 
 # The ROS 2 type of /tf and /tf_static.
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+# REP 105's frame on the floor below the robot: where egodist looks the camera up unless told otherwise.
+DEFAULT_BASE_FRAME = "base_footprint"
 # How long a moving joint's transforms are kept (tf2's default buffer is 10 s).
 BUFFER_S = 10.0
 # A moving transform this much older or newer than the image is not used for it.
@@ -190,7 +192,7 @@ def pose_from_rotation(rot: np.ndarray, translation: np.ndarray, base_frame: str
                       (float(translation[0]), float(translation[1]), float(translation[2])))
 
 
-def camera_pose(tree: TransformTree, camera_frame: str, base_frame: str = "base_footprint",
+def camera_pose(tree: TransformTree, camera_frame: str, base_frame: str = DEFAULT_BASE_FRAME,
                 t: float | None = None) -> CameraPose:
     """The pose of ``camera_frame`` (an image's header.frame_id: the optical frame) in ``base_frame``
     at time ``t``; TransformError when the tree does not connect them."""

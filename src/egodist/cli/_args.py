@@ -25,6 +25,7 @@ from egodist.camera import (
     Distortion,
     HfovCamera,
 )
+from egodist.extrinsics import DEFAULT_BASE_FRAME
 from egodist.pose.base import PoseBackend
 from egodist.pose.spec import BackendSpec, default_threads
 from egodist.profile import load_profile, resolve_camera
@@ -308,7 +309,7 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_tf_arguments(parser: argparse.ArgumentParser, what: str) -> None:
     """--base-frame: the robot frame in which TF places the camera (its pitch and height)."""
-    parser.add_argument("--base-frame", default="base_footprint", metavar="FRAME",
+    parser.add_argument("--base-frame", default=DEFAULT_BASE_FRAME, metavar="FRAME",
                         help=f"the robot's frame in which {what}'s TF (/tf_static, /tf) places the camera: the "
                              "camera's pitch (for the distances and the scene) and its height above this frame (for "
                              "the scene; REP 105's base_footprint is on the floor), per image, when --pitch / "

@@ -181,8 +181,10 @@ def _leg_ratio_ok(leg: Cue, torso: Cue, noise_px: np.ndarray | None) -> bool:
     ratio = (leg.length_px / leg.length_m) / (torso.length_px / torso.length_m)
     if noise_px is None:
         return ratio >= LEG_RATIO_MIN
-    rel = lambda c: math.sqrt(float(np.mean(noise_px[list(c.a)] ** 2) / len(c.a)  # noqa: E731
-                                    + np.mean(noise_px[list(c.b)] ** 2) / len(c.b))) / c.length_px
+
+    def rel(c: Cue) -> float:  # the segment length's relative SD: each end the mean of its keypoints
+        return math.sqrt(float(np.mean(noise_px[list(c.a)] ** 2) / len(c.a)
+                               + np.mean(noise_px[list(c.b)] ** 2) / len(c.b))) / c.length_px
     return math.log(max(ratio, 1e-9)) >= math.log(LEG_RATIO_MIN) - 2.0 * math.hypot(rel(leg), rel(torso))
 
 
@@ -197,7 +199,7 @@ def apply_posture(cues: list[Cue], posture: PostureResult) -> list[Cue]:
     (``depth_offset_m``); a crouching person's legs may lie a thigh length either way. Bending: the
     torso cues get the posture's extra log-SD, and a torso bent toward (face seen) or away from the
     camera puts the torso point that much nearer or farther than the legs."""
-    if posture.posture not in ("seated", "crouching", "bending"):
+    if not posture.folded:
         return cues
     # The torso's scale (pixels per metre): shoulder-hip, the longest and surest torso segment, else the others.
     by_name = {c.name: c for c in cues}

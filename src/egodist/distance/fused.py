@@ -209,8 +209,7 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     mean_y = float(w @ y[used]) / float(w.sum())
     chi2 = float(w @ (y[used] - mean_y) ** 2)
     dof = len(used) - 1
-    folded = posture.posture in ("seated", "crouching", "bending")
-    if dof > 0 and (chi2 > dof + 2.0 * math.sqrt(2.0 * dof) or folded) and med0 < mean_y:
+    if dof > 0 and (chi2 > dof + 2.0 * math.sqrt(2.0 * dof) or posture.folded) and med0 < mean_y:
         post = post.shifted(med0 - mean_y)
     med = post.quantile(0.5)
     i68 = (post.quantile(0.1587), post.quantile(0.8413))

@@ -82,6 +82,11 @@ class PostureResult:
         return bool(self.evidence.get("face_seen"))
 
     @property
+    def folded(self) -> bool:
+        """Seated, crouching or bending: not a standing body (no standing height; its cues shortened)."""
+        return self.posture in ("seated", "crouching", "bending")
+
+    @property
     def upright_legs(self) -> bool:
         """False where the leg and height cues must not be used."""
         return self.posture not in ("seated", "crouching")

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from egodist.camera import CameraError, Distortion
-from egodist.extrinsics import TF_MESSAGE, CameraPose, TransformError, TransformTree, camera_pose
+from egodist.extrinsics import DEFAULT_BASE_FRAME, TF_MESSAGE, CameraPose, TransformError, TransformTree, camera_pose
 from egodist.sources.base import Frame, Intrinsics
 
 REPORT_EVERY_S = 5.0
@@ -149,7 +149,7 @@ class NodeConfig:
     pitch_deg: float = 0.0
     min_score: float = 0.2
     pitch_given: bool = False  # --pitch: else the camera's pitch (and height) from TF, in base_frame
-    base_frame: str | None = "base_footprint"
+    base_frame: str | None = DEFAULT_BASE_FRAME
 
 
 @dataclass
@@ -178,11 +178,10 @@ class RosNode:
     def __init__(self, participant: Any, processor: Any, converter: Any, config: NodeConfig,
                  say: Callable[[str], None], camera_given: bool, node_name: str = "egodist"):
         from egodist.ros.graph import GraphAnnouncer
-        from egodist.ros.qos import sensor_data_qos
-
-        self.participant, self.processor, self.converter, self.config = participant, processor, converter, config
+        from egodist.ros.qos import sensor_data_qos, tf_qos, tf_static_qos
         from egodist.scene import SceneGroups
 
+        self.participant, self.processor, self.converter, self.config = participant, processor, converter, config
         self.groups = SceneGroups()  # the stream's groups: held over frames, stable group ids (docs/scene.md)
         self.say, self.report = say, Reporter(say)
         self.camera_given = camera_given
@@ -193,8 +192,6 @@ class RosNode:
         self.info_sub = participant.subscriber(config.camera_info_topic, "sensor_msgs/msg/CameraInfo",
                                                sensor_data_qos())
         # TF: the camera's pitch and height on the robot at each image (egodist.extrinsics), unless --pitch
-        from egodist.ros.qos import tf_qos, tf_static_qos
-
         self.tf = TransformTree()
         self.tf_subs: list[tuple[Any, bool]] = []
         if config.base_frame and not config.pitch_given:

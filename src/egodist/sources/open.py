@@ -7,6 +7,7 @@ import os
 import re
 from pathlib import Path
 
+from egodist.extrinsics import DEFAULT_BASE_FRAME
 from egodist.sources.base import Source
 from egodist.sources.images import IMAGE_SUFFIXES
 from egodist.sources.rgbd.open import rgbd_kind
@@ -16,7 +17,7 @@ from egodist.sources.video import ImageFolder, LiveCapture, VideoFile
 
 def open_source(spec: str | os.PathLike | int, *, sample_fps: float | None = None, folder_fps: float = 30.0,
                 open_timeout_s: float = 10.0, read_timeout_s: float = 5.0, give_up_s: float | None = 60.0,
-                base_frame: str = "base_footprint") -> Source:
+                base_frame: str = DEFAULT_BASE_FRAME) -> Source:
     """The source a command-line argument names: digits = camera index, scheme:// = stream URL,
     an RGB-D recording or device (ROS bag, TUM RGB-D or colour+depth folder, realsense, openni2) =
     its colour frames with the depth alongside (and a bag's camera pose in ``base_frame`` from its

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from egodist.camera import CameraError, Distortion
-from egodist.extrinsics import TF_MESSAGE, CameraPose, TransformError, TransformTree, camera_pose
+from egodist.extrinsics import DEFAULT_BASE_FRAME, TF_MESSAGE, CameraPose, TransformError, TransformTree, camera_pose
 from egodist.sources.base import Intrinsics, SourceError
 from egodist.sources.images import _truncation, to_bgr8
 from egodist.sources.rgbd.depth import depth_from_raw
@@ -153,7 +153,7 @@ class BagSource:
         depth_scale: float | None = None,
         tolerance: float = 0.02,
         require_depth: bool = True,
-        base_frame: str = "base_footprint",
+        base_frame: str = DEFAULT_BASE_FRAME,
     ):
         self.path = Path(path)
         self.base_frame = base_frame

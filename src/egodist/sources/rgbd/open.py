@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
+from egodist.extrinsics import DEFAULT_BASE_FRAME
 from egodist.sources.base import SourceError
 
 DEVICES = "realsense[:SERIAL], openni2[:INDEX] (alias xtion)"
@@ -43,7 +44,7 @@ def open_rgbd(
     size: tuple[int, int] = (640, 480),
     duration: float | None = None,
     require_depth: bool = True,
-    base_frame: str = "base_footprint",
+    base_frame: str = DEFAULT_BASE_FRAME,
 ):
     """The RGB-D source SOURCE names (an iterable of FrameRef and Skip, see ``sources.rgbd.frames``).
 

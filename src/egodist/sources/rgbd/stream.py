@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
+from egodist.extrinsics import DEFAULT_BASE_FRAME
 from egodist.sources.base import Frame, Intrinsics
 from egodist.sources.rgbd.frames import FrameError, Skip
 from egodist.sources.rgbd.open import open_rgbd
@@ -20,7 +21,7 @@ NOMINAL_FPS = 30.0  # frame times for recordings whose files carry none
 class RGBDStream:
     """Frames of an RGB-D source; unusable frames become events on the next frame, as in a video."""
 
-    def __init__(self, spec: str, *, sample_fps: float | None = None, base_frame: str = "base_footprint"):
+    def __init__(self, spec: str, *, sample_fps: float | None = None, base_frame: str = DEFAULT_BASE_FRAME):
         self.source = open_rgbd(spec, require_depth=False, base_frame=base_frame)
         self.live = bool(getattr(self.source, "live", False))
         self.name = getattr(self.source, "name", spec)
