@@ -47,6 +47,7 @@ CALIBRATION_ALIGN = {"scale": 0.9567, "offset_m": 0.028}
 # Human3.6M person (S1 Directions) shrunk by s in a frame of the usual size, the fused depth's signed
 # error at s = 1, 0.241 and 0.176 (89 and 65 px tall) with the default tiles; before the crops around
 # small people it read +4.6%, +16.7%, -28.0%; with the crops and before the leg allowance
-# (priors.LEG_ALLOWANCE_LOG) +4.6%, +5.5%, +5.0%.
-SHRINK_STANDING_ERRORS = {1.0: 0.024, 0.241: 0.033, 0.176: 0.027}
+# (priors.LEG_ALLOWANCE_LOG) +4.6%, +5.5%, +5.0%; before the ankle's placement
+# (population.KEYPOINT_PLACEMENT_M) +2.4%, +3.3%, +2.7%.
+SHRINK_STANDING_ERRORS = {1.0: 0.009, 0.241: 0.007, 0.176: 0.0125}
 SHRINK_STANDING_BEFORE = {1.0: 0.046, 0.241: 0.167, 0.176: -0.280}

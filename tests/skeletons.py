@@ -73,7 +73,13 @@ class Body:
 
 
 def _body(mm, sex: str) -> Body:
-    return Body(*(float(v) / 1000 for v in mm), sex=sex)
+    """A Body from ANSUR II landmark heights (mm), its ankle keypoint where a pose model puts it: above
+    the lateral malleolus by the placement measured against motion capture (KEYPOINT_PLACEMENT_M)."""
+    from egodist.distance.population import KEYPOINT_PLACEMENT_M
+
+    ankle, shank, *upper = (float(v) / 1000 for v in mm)
+    up = KEYPOINT_PLACEMENT_M["ankle"]
+    return Body(ankle + up, shank - up, *upper, sex=sex)
 
 
 MEAN_BODY = _body((np.array(ANSUR_II["men"][0]) + np.array(ANSUR_II["women"][0])) / 2, "mixed")

@@ -87,8 +87,9 @@ def test_population_alone_the_intervals_cover_at_least_nominal():
 def test_with_the_assumed_keypoint_noise_both_methods_cover_near_nominal():
     # 2000 real people standing as people do (knees and hips flexed up to 15-20 degrees), 2-10 m,
     # yaw +-60, below a camera pitched 0-20 degrees (given), keypoint noise at the level each
-    # method assumes. Measured (docs/accuracy.md "Population draws"): fused 67.2% / 94.6% (67.3% / 94.4%
-    # before the leg allowance, priors.LEG_ALLOWANCE_LOG), paper
+    # method assumes. Measured (docs/accuracy.md "Population draws"): fused 66.9% / 94.2% (67.2% / 94.6%
+    # before the ankle's placement, population.KEYPOINT_PLACEMENT_M; 67.3% / 94.4% before the leg
+    # allowance, priors.LEG_ALLOWANCE_LOG), paper
     # 66.9% / 95.8%: the goal, +-3 points of nominal, for both.
     from egodist.distance.methods import METHODS
     from postures import POSTURE_MAKERS, pitched

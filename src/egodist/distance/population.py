@@ -16,11 +16,16 @@ each person's stature H (both sexes), so the offsets are the differences: the hi
 above the trochanterion, the others within 4 mm. The ear keypoint is taken at the tragion: the
 paper's fitted k = 102.94 px m at the Xtion's fx = 570.3 px is an effective ear-to-neck length of
 0.1805 m, which with the ear's 7 cm sideways offset in frontal views leaves 0.165-0.18 m vertical,
-the ANSUR tragion-acromion 0.175 m. What is not known is how exactly a model places them: each
-landmark gets an SD for that (``LANDMARK_SD_M``; the hip, COCO's least certain keypoint, the
-widest). The convention is the same for every person and frame, so it is systematic: shared by the
-cues that end at the landmark (with opposite signs at a segment's two ends) and never averaged out
-along a track.
+the ANSUR tragion-acromion 0.175 m. A pose model does not put its keypoints exactly at the joint
+centres either: against Human3.6M's motion-capture joints (benchmarks/placement.py, 4 people,
+MoveNet) its ankle keypoint sits 2.7 cm above the ankle joint centre (SE 0.8 cm; every person above;
+``KEYPOINT_PLACEMENT_M``), so a standing person's shank is seen about 6% shorter than joint to joint;
+the other keypoints sit within their SE of the joint centres. The keypoints are taken where the model puts them:
+the landmark offsets are the joint centre's (Winter) plus the model's placement. Each landmark gets an
+SD for what is still not known (``LANDMARK_SD_M``; the hip, COCO's least certain keypoint, the
+widest; each at least the placement's SE). The convention is the same for every person and frame, so
+it is systematic: shared by the cues that end at the landmark (with opposite signs at a segment's two
+ends) and never averaged out along a track.
 """
 
 from __future__ import annotations
@@ -37,9 +42,17 @@ SEGMENTS: tuple[str, ...] = ansur.SEGMENTS
 # Upper and lower landmark of each segment.
 ENDS = {"ear_torso": ("ear", "shoulder"), "shoulder_hip": ("shoulder", "hip"), "ear_hip": ("ear", "hip"),
         "hip_knee": ("hip", "knee"), "knee_ankle": ("knee", "ankle"), "ear_ankle": ("ear", "ankle")}
-# Landmark -> keypoint: mean offset (m, up positive; see the module doc) and its SD.
-LANDMARK_OFFSET_M = {"ear": 0.0, "shoulder": -0.004, "hip": 0.024, "knee": 0.004, "ankle": -0.002}
-LANDMARK_SD_M = {"ear": 0.010, "shoulder": 0.015, "hip": 0.025, "knee": 0.015, "ankle": 0.010}
+# ANSUR II landmark -> joint centre (m, up positive): Winter's joint heights less ANSUR's landmark
+# heights, times stature (module doc). The ear keypoint is taken at the tragion.
+JOINT_CENTRE_OFFSET_M = {"ear": 0.0, "shoulder": -0.004, "hip": 0.024, "knee": 0.004, "ankle": -0.002}
+# Joint centre -> the pose model's keypoint (m, up positive), from benchmarks/placement.py on
+# Human3.6M's 4 people (MoveNet + tiles, 2026-12-20). Only the ankle's is taken: +2.7 cm, SE 0.8, every
+# person above. The others' means are within 1.1 SE of zero (shoulder -0.9 cm SE 1.0, hip -1.1 SE
+# 1.7, knee +0.2 SE 1.6) and stay 0, inside LANDMARK_SD_M; the ear is not measured (no mocap ear).
+KEYPOINT_PLACEMENT_M = {"ear": 0.0, "shoulder": 0.0, "hip": 0.0, "knee": 0.0, "ankle": 0.027}
+# Landmark -> keypoint: mean offset (m, up positive) and its SD.
+LANDMARK_OFFSET_M = {m: round(JOINT_CENTRE_OFFSET_M[m] + KEYPOINT_PLACEMENT_M[m], 4) for m in JOINT_CENTRE_OFFSET_M}
+LANDMARK_SD_M = {"ear": 0.010, "shoulder": 0.015, "hip": 0.025, "knee": 0.016, "ankle": 0.010}  # knee: its SE
 # The segments whose mean log length measures overall body size (ear-hip repeats two of them).
 SIZE_SEGMENTS = ("ear_torso", "shoulder_hip", "hip_knee", "knee_ankle", "ear_ankle")
 
