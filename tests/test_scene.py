@@ -17,7 +17,7 @@ import pytest
 from egodist.camera import CameraModel
 from egodist.estimator import people_from_poses
 from egodist.geometry import camera_to_floor
-from egodist.results import ImageResult
+from egodist.results import ImageResult, PersonDistance
 from egodist.scene import build_scene, hall_zone
 from egodist.testing.people import skeleton_pose
 
@@ -253,3 +253,27 @@ def test_birdseye_legend_zones_and_group_ids():
     texts = {t.get_text() for t in ax.texts}
     assert f"G{g.group_id}" in texts  # the JSON's group_id, written at the centre
     assert {"intimate", "personal", "social"} <= texts
+
+
+def test_the_torso_is_back_projected_once_along_the_ray_the_estimator_measured():
+    """With lens distortion the record keeps the captured torso pixel; the scene (and the ROS messages)
+    place the person along PersonDistance.torso_ray, the ray through the undistorted point the depth
+    was measured on, so raw and smoothed positions are depth x that one ray."""
+    from dataclasses import replace
+
+    from egodist.camera import Distortion
+    from egodist.distance.undistort import undistort_points
+
+    lens = replace(CAM, distortion=Distortion("plumb_bob", (-0.2, 0.05, 0.001, -0.001, 0.0)))
+    pose = skeleton_pose(CAM, 3.0, 1.2, math.pi, camera_height_m=1.2)
+    (p,) = people_from_poses([pose], lens, method="fused")
+    assert p.depth_m is not None and p.torso_ray is not None and p.torso_ray[2] == 1.0
+    # the captured torso pixel, undistorted, is on the same ray
+    u, v = undistort_points(np.array([p.torso_xy]), lens)[0]
+    np.testing.assert_allclose(p.torso_ray[:2], ((u - lens.cx) / lens.fx, (v - lens.cy) / lens.fy), atol=1e-6)
+    np.testing.assert_allclose(p.position_camera(), np.array(p.torso_ray) * p.depth_m)
+    np.testing.assert_allclose(p.position_camera(2.0), np.array(p.torso_ray) * 2.0)
+    assert p.range_m == pytest.approx(float(np.linalg.norm(p.position_camera())), rel=1e-9)
+    scene = build_scene(ImageResult("d.png", W, H, [p]), lens, camera_height_m=1.2)
+    np.testing.assert_allclose(scene.people[0].position_camera, p.position_camera(), atol=1e-12)
+    assert PersonDistance(0, None, 0.9, depth_m=3.0).position_camera() is None  # no ray: no position

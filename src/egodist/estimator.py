@@ -68,7 +68,7 @@ def people_from_poses(
         with np.errstate(all="ignore"):  # degenerate keypoints: checked below, not warned about
             est = aligned(fn(measured, camera, min_score), camera.alignment)
             p = PersonDistance(
-                index=i, box=pose.box, score=pose.score, pose=pose, method=method,
+                index=i, box=pose.box, score=pose.score, pose=pose, pose_undistorted=measured, method=method,
                 ear_side=est.ear_side, ear_xy=est.ear_xy, torso_xy=est.torso_xy, torso_source=est.torso_source,
                 d_et_px=est.d_et_px, depth_m=est.depth_m, depth_sd_m=est.depth_sd_m,
                 interval68_m=est.interval68_m, interval95_m=est.interval95_m, reason=est.reason,
@@ -77,7 +77,8 @@ def people_from_poses(
             )
             _check_numbers(p)
             if p.depth_m is not None and p.torso_xy is not None:
-                u, v = p.torso_xy
+                u, v = p.torso_xy  # undistorted here: the ray, range and bearing are measured on it
+                p.torso_ray = camera.back_project(1.0, u, v)
                 p.range_m = camera.range_m(p.depth_m, u, v)
                 p.bearing_deg = camera.bearing_deg(u)
                 if not (p.range_m is not None and _finite(p.range_m) and p.range_m <= MAX_DEPTH_M

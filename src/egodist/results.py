@@ -61,6 +61,19 @@ class PersonDistance:
     # Log-SD of the part of the interval that is this person's own (size, proportions): the same in
     # every frame, so a track's interval never narrows below it (egodist.stream.smooth).
     systematic_log_sd: float | None = None
+    # The optical ray through the undistorted torso point at unit depth (x/z, y/z, 1; OpenCV camera
+    # frame): the one back-projection of the torso point, made where it is measured (the estimator).
+    # Every camera-frame position of this person (raw or smoothed depth) is a depth times this ray.
+    torso_ray: tuple[float, float, float] | None = None
+    # The pose without lens distortion, as the estimator measured it (the cues, the torso point, the
+    # scene's orientation): ``pose`` itself for a pinhole camera. Not in the record (``pose`` is).
+    pose_undistorted: Pose | None = None
+    # Keys a record adds to this person beyond to_dict's (a stream's track_id, smoothed, sensor_depth_m),
+    # kept when a record is read back (from_dict) and written after the others.
+    extra: dict[str, Any] = field(default_factory=dict)
+    # A record's own torso_column (from_dict): the column of the unrounded torso point, which the
+    # record's 2-decimal torso cannot always give back.
+    recorded_column: int | None = field(default=None, repr=False)
 
     @property
     def depth_sd68_m(self) -> float | None:
@@ -71,10 +84,20 @@ class PersonDistance:
             return (self.interval68_m[1] - self.interval68_m[0]) / 2
         return self.depth_sd_m
 
+    def position_camera(self, depth_m: float | None = None) -> np.ndarray | None:
+        """Camera-frame torso point (m; x right, y down, z forward) at ``depth_m`` (default: this
+        person's depth) along ``torso_ray``; None without a depth or a ray."""
+        d = self.depth_m if depth_m is None else depth_m
+        if d is None or self.torso_ray is None:
+            return None
+        return np.array(self.torso_ray, dtype=float) * d
+
     @property
     def torso_column(self) -> int | None:
         """Image column of the torso point (the upper number in the paper's Figure 1)."""
-        return None if self.torso_xy is None else int(round(self.torso_xy[0]))
+        if self.torso_xy is None:
+            return None
+        return self.recorded_column if self.recorded_column is not None else int(round(self.torso_xy[0]))
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
@@ -104,7 +127,26 @@ class PersonDistance:
             d["cues"] = finite_tree(self.cues)
         if self.pose is not None:
             d["keypoints"] = self.pose.to_dict()
+        d.update(finite_tree(self.extra))
         return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PersonDistance:
+        """The person a JSON Lines record holds (``to_dict``'s inverse, to its rounding)."""
+        box = _tuple(d.get("box"))
+        kps = d.get("keypoints")
+        return cls(
+            index=int(d["index"]), box=box, score=float(d["score"]),
+            pose=None if kps is None else Pose.from_dict(kps, box, float(d["score"])),
+            ear_side=d.get("ear_side"), ear_xy=_tuple(d.get("ear")), torso_xy=_tuple(d.get("torso")),
+            torso_source=d.get("torso_source"), d_et_px=d.get("d_et_px"), depth_m=d.get("depth_m"),
+            depth_sd_m=d.get("depth_sd_m"), interval68_m=_tuple(d.get("interval68_m")),
+            interval95_m=_tuple(d.get("interval95_m")), range_m=d.get("range_m"), bearing_deg=d.get("bearing_deg"),
+            method=d.get("method", DEFAULT_METHOD), reason=d.get("reason"), cues=list(d.get("cues") or []),
+            posture=d.get("posture"), posture_evidence=d.get("posture_evidence"),
+            systematic_log_sd=d.get("systematic_log_sd"),
+            extra={k: v for k, v in d.items() if k not in _PERSON_KEYS}, recorded_column=d.get("torso_column"),
+        )
 
 
 @dataclass
@@ -119,6 +161,9 @@ class ImageResult:
     backend: str | None = None
     error: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    # The record's "camera" object when read back from a record (from_dict): the record holds the
+    # camera in brief, not whole, so it stays the summary it was.
+    camera_recorded: dict[str, Any] | None = None
 
     @property
     def ok(self) -> bool:
@@ -182,11 +227,23 @@ class ImageResult:
             "width": self.width,
             "height": self.height,
             "backend": self.backend,
-            "camera": None if self.camera is None else camera_summary(self.camera),
+            "camera": camera_summary(self.camera) if self.camera is not None else self.camera_recorded,
             "error": self.error,
             "people": [p.to_dict() for p in self.people],
             **finite_tree(self.extra),
         }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ImageResult:
+        """The typed result of one JSON Lines record (``egodist estimate``'s, or a stream's with its
+        frame, track and scene keys in ``extra`` and each person's track keys in ``PersonDistance.extra``):
+        ``from_dict(rec).to_dict() == rec``. A record of another schema is refused (ValueError)."""
+        if d.get("schema") != SCHEMA:
+            raise ValueError(f"not an {SCHEMA} record (schema {d.get('schema')!r})")
+        return cls(path=d.get("image"), width=d.get("width"), height=d.get("height"),
+                   people=[PersonDistance.from_dict(p) for p in d.get("people") or []],
+                   backend=d.get("backend"), error=d.get("error"), camera_recorded=d.get("camera"),
+                   extra={k: v for k, v in d.items() if k not in _IMAGE_KEYS})
 
     def csv_rows(self) -> list[list[Any]]:
         rows = []
@@ -212,6 +269,18 @@ def camera_summary(cam: CameraModel) -> dict[str, Any]:
             "source": cam.origin,
             "distortion": None if cam.distortion is None else cam.distortion.model,
             "pitch_deg": cam.pitch_deg}
+
+
+# The keys to_dict writes itself; the rest of a record goes to ``extra`` when read back.
+_PERSON_KEYS = frozenset({"index", "box", "score", "ear_side", "ear", "torso", "torso_source", "torso_column",
+                          "d_et_px", "depth_m", "depth_sd_m", "interval68_m", "interval95_m", "systematic_log_sd",
+                          "range_m", "bearing_deg", "method", "reason", "posture", "posture_evidence", "cues",
+                          "keypoints"})
+_IMAGE_KEYS = frozenset({"schema", "image", "width", "height", "backend", "camera", "error", "people"})
+
+
+def _tuple(v: Any) -> Any:
+    return None if v is None else tuple(v)
 
 
 def rounded(v: Any, nd: int = 2) -> Any:

@@ -118,7 +118,8 @@ def body_rotation(yaw_floor_rad: float, pitch_deg: float) -> np.ndarray:
 
 
 def position_camera(camera: CameraModel, depth_m: float, xy: tuple[float, float]) -> np.ndarray | None:
-    """The optical-frame point at depth ``depth_m`` seen at captured pixel ``xy`` (undistorted first)."""
+    """The optical-frame point at depth ``depth_m`` seen at captured pixel ``xy`` (undistorted first): for
+    the points other than the torso (the hips, the box's centre); the torso's is PersonDistance.torso_ray's."""
     u, v = undistort_points(np.array([xy], dtype=float), camera)[0]
     p = camera.back_project(depth_m, float(u), float(v))
     return None if p is None else np.array(p, dtype=float)
@@ -211,10 +212,8 @@ class Converter:
         smoothed = fr.display_people()
         tracked: list[tuple[int, PersonDistance, np.ndarray]] = []  # (track id, smoothed person, torso point)
         for p, tid in zip(smoothed, fr.track_ids, strict=True):
-            if tid is None or p.depth_m is None or p.torso_xy is None:
-                continue
-            pc = position_camera(camera, p.depth_m, p.torso_xy)
-            if pc is not None:
+            pc = p.position_camera()  # the smoothed depth along the estimator's torso ray
+            if tid is not None and pc is not None:
                 tracked.append((tid, p, pc))
         seen = {tid for tid, _, _ in tracked}
         ended = sorted(self._bodies - seen)
@@ -291,9 +290,7 @@ class Converter:
         T = self._t
         dets = []
         for p, tid in zip(fr.result.people, fr.track_ids, strict=True):
-            if p.depth_m is None or p.torso_xy is None:
-                continue
-            pc = position_camera(camera, p.depth_m, p.torso_xy)
+            pc = p.position_camera()
             if pc is None:
                 continue
             cov = np.zeros((6, 6))

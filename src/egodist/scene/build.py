@@ -17,7 +17,7 @@ import numpy as np
 
 import egodist.scene.groups as G
 from egodist.camera import CameraModel
-from egodist.distance.undistort import undistort_points, undistort_pose
+from egodist.distance.undistort import undistort_pose
 from egodist.geometry import camera_to_floor
 from egodist.profile import CameraSpec, resolve_camera
 from egodist.results import ImageResult, PersonDistance, rounded
@@ -176,11 +176,10 @@ def scene_from_people(
         scene.hfov_deg = math.degrees(2 * math.atan2(camera.image_size[0] / 2, camera.fx))
     for k, p in enumerate(people):
         pid = ids[k] if ids is not None else p.index
-        if p.depth_m is None or p.torso_xy is None:
+        pc = p.position_camera()  # along the ray the estimator back-projected (PersonDistance.torso_ray)
+        if pc is None:
             scene.skipped.append({"index": p.index, "id": pid, "reason": p.reason or "no distance"})
             continue
-        u, v = undistort_points(np.array([p.torso_xy]), camera)[0]  # records keep captured pixels
-        pc = np.array(camera.back_project(p.depth_m, u, v))
         fl = camera_to_floor(pc, camera_height_m, pitch_deg)
         dist = float(math.hypot(fl[0], fl[1]))  # from the floor origin = below the camera
         dist_cam = dist  # horizontal distance from the camera (same x, y in either origin)
@@ -189,7 +188,8 @@ def scene_from_people(
                          math.degrees(bearing), hall_zone(dist))
         sp.position_sd = _position_sd(p, dist, camera)
         if p.pose is not None:
-            body, head = estimate_orientation(undistort_pose(p.pose, camera), camera, dist_cam, bearing,
+            seen = p.pose_undistorted if p.pose_undistorted is not None else undistort_pose(p.pose, camera)
+            body, head = estimate_orientation(seen, camera, dist_cam, bearing,
                                               pitch_deg=pitch_deg, min_score=min_score)
             if body is not None:
                 sp.body_yaw_deg, sp.body_confidence, sp.view = math.degrees(body.yaw), body.confidence, body.view
