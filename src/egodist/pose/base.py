@@ -77,6 +77,19 @@ class Pose:
     def visible(self, min_score: float) -> np.ndarray:
         return (self.scores >= min_score) & np.isfinite(self.keypoints).all(axis=1)
 
+    @classmethod
+    def from_dict(cls, kps: dict, box: tuple[float, float, float, float] | None = None, score: float = 1.0) -> Pose:
+        """The pose a record's "keypoints" object holds (``to_dict``'s inverse: a point it left out is
+        NaN with score 0; names beyond COCO-17 go to ``extra``)."""
+        xy, sc = np.full((17, 2), np.nan), np.zeros(17)
+        extra = {}
+        for name, (x, y, s) in kps.items():
+            if name in KP:
+                xy[KP[name]], sc[KP[name]] = (x, y), s
+            else:
+                extra[name] = (float(x), float(y), float(s))
+        return cls(xy, sc, box, score, extra)
+
     def to_dict(self) -> dict:
         kps = {}
         for i, name in enumerate(COCO17):
