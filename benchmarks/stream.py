@@ -32,7 +32,7 @@ from egodist.output.video import VideoOut, draw_frame  # noqa: E402
 from egodist.output.writers import JsonlLog  # noqa: E402
 from egodist.pose.movenet import MoveNet  # noqa: E402
 from egodist.sources.video import VideoFile  # noqa: E402
-from egodist.stream.process import StreamProcessor  # noqa: E402
+from egodist.stream.process import Pipeline  # noqa: E402
 from egodist.stream.runner import run_stream  # noqa: E402
 from egodist.stream.track import PersonTracker  # noqa: E402
 
@@ -76,7 +76,7 @@ def bare(backend, frames) -> tuple[float, float]:
 
 
 def end_to_end(backend, video: Path, out_dir: Path, video_out: bool):
-    proc = StreamProcessor(Estimator("xtion-pro", backend), PersonTracker(frame_rate=30))
+    proc = Pipeline(Estimator("xtion-pro", backend), PersonTracker(frame_rate=30))
     log = JsonlLog(out_dir / "run.jsonl")
     vid = VideoOut(out_dir / "run.mp4", 30) if video_out else None
     dist = [0, 0]
@@ -121,7 +121,7 @@ class PacedCamera:
 
 
 def live(backend, frames, fps):
-    proc = StreamProcessor(Estimator("xtion-pro", backend), PersonTracker(frame_rate=fps))
+    proc = Pipeline(Estimator("xtion-pro", backend), PersonTracker(frame_rate=fps))
     return run_stream(PacedCamera(frames, fps), proc, [lambda fr: json.dumps(fr.record())], report=lambda m: None)
 
 

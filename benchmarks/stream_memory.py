@@ -31,7 +31,7 @@ from egodist.output.writers import JsonlLog  # noqa: E402
 from egodist.pose.base import Pose  # noqa: E402
 from egodist.pose.movenet import MoveNet  # noqa: E402
 from egodist.sources.base import Frame  # noqa: E402
-from egodist.stream.process import StreamProcessor  # noqa: E402
+from egodist.stream.process import Pipeline  # noqa: E402
 from egodist.stream.runner import RunStats  # noqa: E402
 from egodist.stream.track import PersonTracker  # noqa: E402
 from egodist.testing.people import visitors  # noqa: E402
@@ -61,7 +61,7 @@ def main() -> None:
     args = ap.parse_args()
     n = int(args.minutes * 60 * 30)
     pose = recorded_pose()
-    proc = StreamProcessor(Estimator("xtion-pro"), PersonTracker(frame_rate=30, lost_s=1.0))
+    proc = Pipeline(Estimator("xtion-pro"), PersonTracker(frame_rate=30, lost_s=1.0))
     stats = RunStats()
     dummy = np.zeros((1, 1, 3), np.uint8)
     ids: set[int] = set()

@@ -5,7 +5,7 @@ true intrinsics): the frame is shrunk from scale 0.9 to 0.45 over 60 frames (2 s
 canvas of its own size, so with the same intrinsics the person recedes and the true depth of each
 frame is the frame's depth / scale (a pinhole image of a person scales as 1 / depth). Every frame
 goes through MoveNet (default tiles off), the distance method, ByteTrack and the Kalman smoother
-(egodist.stream.process.StreamProcessor, as `egodist run` does); the figure is the share of frames
+(egodist.stream.process.Pipeline, as `egodist run` does); the figure is the share of frames
 (from the 10th on) whose smoothed 68% / 95% interval holds the truth, per method, for the smoother
 as built (each estimate's ``systematic_log_sd`` and the correlated share of keypoint noise kept
 in the floor) and, for comparison, the smoother that treats the whole spread as noise.
@@ -32,7 +32,7 @@ from egodist.eval.h36m import read_h36m  # noqa: E402
 from egodist.pose.movenet import MoveNet  # noqa: E402
 from egodist.sources.base import Frame  # noqa: E402
 from egodist.sources.images import read_image  # noqa: E402
-from egodist.stream.process import StreamProcessor  # noqa: E402
+from egodist.stream.process import Pipeline  # noqa: E402
 from egodist.stream.smooth import DepthSmoother  # noqa: E402
 from egodist.stream.track import PersonTracker  # noqa: E402
 
@@ -52,7 +52,7 @@ def track_hits(frames, truth, camera, backend, method, smoother_factory, skip=10
     """Per frame from ``skip`` on: (in 68%, in 95%) of the main track's smoothed interval (None if no track)."""
     from egodist.distance.methods import SYSTEMATIC_LOG_SD
 
-    proc = StreamProcessor(Estimator(camera, backend, method=method), PersonTracker(frame_rate=30.0),
+    proc = Pipeline(Estimator(camera, backend, method=method), PersonTracker(frame_rate=30.0),
                            smoother_factory(SYSTEMATIC_LOG_SD[method]))
     hits = []
     for i, (img, z) in enumerate(zip(frames, truth)):

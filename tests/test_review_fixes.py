@@ -152,9 +152,9 @@ def test_video_out_fits_frames_of_another_size(tmp_path):
 
 def test_the_smoother_keeps_each_methods_own_floor():
     from egodist.distance.methods import SYSTEMATIC_LOG_SD
-    from egodist.stream.process import StreamProcessor
+    from egodist.stream.process import Pipeline
 
     for method in ("paper", "fused"):
-        proc = StreamProcessor(Estimator(HfovCamera(60), object(), method=method), tracker=object())
+        proc = Pipeline(Estimator(HfovCamera(60), object(), method=method), tracker=object())
         assert proc.smoother.floor_log_sd == SYSTEMATIC_LOG_SD[method]
     assert SYSTEMATIC_LOG_SD["fused"] < SYSTEMATIC_LOG_SD["paper"]

@@ -12,7 +12,7 @@ import pytest
 import streamkit as kit
 from egodist.estimator import Estimator
 from egodist.sources.base import Frame
-from egodist.stream.process import StreamProcessor
+from egodist.stream.process import Pipeline
 from egodist.testing.people import visitors
 
 pytest.importorskip("trackers", reason="tracking needs the 'track' extra")
@@ -21,7 +21,7 @@ from egodist.stream.track import PersonTracker  # noqa: E402
 
 def test_state_stays_bounded_while_people_come_and_go(movenet):
     pose = movenet(kit.compose((640, 480), [(kit.astronaut_bgr(), 0.7, 64)]))[0]
-    proc = StreamProcessor(Estimator("xtion-pro", backend=None), PersonTracker(frame_rate=30, lost_s=1.0))
+    proc = Pipeline(Estimator("xtion-pro", backend=None), PersonTracker(frame_rate=30, lost_s=1.0))
     dummy = np.zeros((1, 1, 3), np.uint8)
     sizes, ids = [], set()
     n = 3000

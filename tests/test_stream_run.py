@@ -19,7 +19,7 @@ from egodist.cli.main import main
 from egodist.estimator import Estimator
 from egodist.sources.base import Frame
 from egodist.sources.open import open_source
-from egodist.stream.process import StreamProcessor
+from egodist.stream.process import Pipeline
 from egodist.stream.runner import run_stream
 from mjpeg_server import MjpegServer
 
@@ -45,7 +45,7 @@ def test_two_people_keep_their_ids_and_smoothed_depth_follows_the_truth_with_les
     s_left, s_right = kit.scales(n, 0.6, 0.4), kit.scales(n, 0.3, 0.5)  # one walks away, one comes closer
     x_left, x_right = np.linspace(10, 60, n), np.linspace(420, 380, n)
     # The paper's single cue is the noisiest per-frame estimate: where smoothing has to show its worth.
-    proc = StreamProcessor(Estimator("xtion-pro", backend, method="paper"), PersonTracker())
+    proc = Pipeline(Estimator("xtion-pro", backend, method="paper"), PersonTracker())
     def scene(i):
         return kit.compose((640, 480), [(a, s_left[i], x_left[i]), (a, s_right[i], x_right[i])])
 
@@ -161,7 +161,7 @@ def test_live_mjpeg_stream_is_tracked_through_a_reconnect(backend):
     frames, _ = kit.walk_frames(8, start=0.5, end=0.45, x_from=150, x_to=170)
     with MjpegServer(frames, fps=20, cut_after=6) as srv:
         src = open_source(srv.url, open_timeout_s=3, read_timeout_s=1, give_up_s=5)
-        proc = StreamProcessor(Estimator("xtion-pro", backend), PersonTracker(frame_rate=20))
+        proc = Pipeline(Estimator("xtion-pro", backend), PersonTracker(frame_rate=20))
         got = []
         stats = run_stream(src, proc, [got.append], max_frames=14, report=lambda m: None)
     assert stats.frames == 14 and stats.error is None and srv.connections == 2
@@ -199,7 +199,7 @@ def test_show_without_a_display_says_so(tmp_path, monkeypatch, capsys):
 def test_a_plugged_in_source_of_grey_frames_works(backend, tmp_path):
     frames, _ = kit.walk_frames(4)
     grey = [Frame(i, i / 10, cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), extra={"depth": None}) for i, f in enumerate(frames)]
-    proc = StreamProcessor(Estimator("xtion-pro", backend), PersonTracker(frame_rate=10))
+    proc = Pipeline(Estimator("xtion-pro", backend), PersonTracker(frame_rate=10))
     got = []
     from egodist.output.video import draw_frame
 

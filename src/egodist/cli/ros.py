@@ -143,7 +143,7 @@ def apply_params_file(args: argparse.Namespace, parser: argparse.ArgumentParser)
 
 
 def run(args: argparse.Namespace) -> int:
-    from egodist.cli.run import _install_stop_handlers, _processor, _Refused
+    from egodist.cli.run import _install_stop_handlers, _processor, _Refused, _scene_settings
     from egodist.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 
     try:
@@ -185,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
         fps = 30.0
 
     try:
-        processor = _processor(args, _Src(), camera, frames_origin)
+        processor = _processor(args, _Src(), camera, frames_origin, scene=_scene_settings(args, messages=True))
     except (_Refused, CameraError) as exc:
         _say(f"egodist ros: {exc}")
         return EXIT_USAGE

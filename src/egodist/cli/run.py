@@ -148,7 +148,7 @@ def run_one(args: argparse.Namespace, backend=None) -> int:
     try:  # every output is checked before the model loads: a refusal costs nothing and writes nothing
         frames_origin = None if camera is not None else source_camera(source, args.source)
         _check_outputs(args, inputs)
-        processor = _processor(args, source, camera, frames_origin, backend)
+        processor = _processor(args, source, camera, frames_origin, backend, scene=_scene_settings(args))
         outputs = _Outputs.open(args, source, inputs)
     except (OutputError, _Refused, CameraError) as exc:
         _close(source)
@@ -161,7 +161,7 @@ def run_one(args: argparse.Namespace, backend=None) -> int:
     stats = None
     status = None
     try:
-        stats = run_stream(source, processor, [outputs.sink(processor.estimator)], stop=stop, queue_size=args.queue,
+        stats = run_stream(source, processor, [outputs.sink()], stop=stop, queue_size=args.queue,
                            report=report, max_frames=args.max_frames,
                            progress=progress.update if progress is not None else None)
     except OutputError as exc:
@@ -279,13 +279,26 @@ def source_camera(source, spec: str) -> str:
     raise CameraError(f"{spec}: no camera: {what}, and egodist does not guess one; {NO_CAMERA_HINT}")
 
 
-def _processor(args: argparse.Namespace, source, camera, frames_origin: str | None = None, backend=None):
-    """Estimator, tracker and smoother for this run. With no camera flag the source's own
-    intrinsics (a bag's CameraInfo, a RealSense) are used where it has them (``frames_origin``
-    names them in the records), or each image's EXIF camera (an image folder)."""
+def _scene_settings(args: argparse.Namespace, *, messages: bool = False):
+    """The pipeline's scene settings: a scene for --scene (into the record) and for ROS messages
+    (--bag-out; ``messages`` for the node), which need one for positions and groups; None otherwise."""
+    from egodist.stream.process import SceneSettings
+
+    in_record = bool(getattr(args, "scene", False))
+    if not (in_record or messages or getattr(args, "bag_out", None)):
+        return None
+    return SceneSettings(camera_height_m=args.camera_height, pitch_deg=getattr(args, "pitch", None),
+                         min_score=args.min_score, in_record=in_record)
+
+
+def _processor(args: argparse.Namespace, source, camera, frames_origin: str | None = None, backend=None,
+               scene=None):
+    """The run's Pipeline: estimator, tracker and smoother, and ``scene`` (SceneSettings or None). With
+    no camera flag the source's own intrinsics (a bag's CameraInfo, a RealSense) are used where it has
+    them (``frames_origin`` names them in the records), or each image's EXIF camera (an image folder)."""
     from egodist.estimator import Estimator
     from egodist.pose.movenet import ModelError
-    from egodist.stream.process import StreamProcessor
+    from egodist.stream.process import Pipeline
 
     tracker = None
     if not args.no_track:
@@ -301,8 +314,8 @@ def _processor(args: argparse.Namespace, source, camera, frames_origin: str | No
     except (ModelError, ValueError) as exc:
         raise _Refused(str(exc)) from None
     from_frames = camera is None and frames_origin != "exif"
-    return StreamProcessor(estimator, tracker, camera_from_frames=from_frames, frames_origin=frames_origin,
-                           pitch_from_frames=getattr(args, "pitch", None) is None)
+    return Pipeline(estimator, tracker, camera_from_frames=from_frames, frames_origin=frames_origin,
+                    pitch_from_frames=getattr(args, "pitch", None) is None, scene=scene)
 
 
 class _Outputs:
@@ -332,27 +345,18 @@ class _Outputs:
             raise
         return cls(args, log, video, window, bag)
 
-    def sink(self, estimator):
+    def sink(self):
+        """Every output of one frame: each translates the pipeline's FrameResult (its record, camera and
+        scene), none computes anything of its own."""
         from egodist.output.video import draw_frame
-        from egodist.scene import SceneGroups
 
         args = self.args
-        groups = SceneGroups()  # the stream's groups: held over frames, stable group ids
 
         def write(fr) -> bool:
-            scene = None
-            if args.scene or self.bag is not None:
-                res = fr.result
-                cam = estimator.camera_of(res)
-                scene = fr.scene(cam, camera_height_m=args.camera_height, pitch_deg=scene_pitch_deg(args.pitch, cam),
-                                 min_score=args.min_score, groups=groups)
-                if args.scene:
-                    fr.result.extra["scene"] = scene.to_dict()
             rec = fr.record()
             self.log.write(rec)
             if self.bag is not None:
-                cam = estimator.camera_of(fr.result)
-                self.bag.write(fr, cam, scene, rec)
+                self.bag.write(fr, fr.camera, fr.scene, rec)
             if self.video is not None or self.window is not None:
                 img = draw_frame(fr, args.min_score)
                 if self.video is not None:

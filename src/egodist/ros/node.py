@@ -3,7 +3,7 @@
 :class:`RosNode` subscribes to a camera's ``sensor_msgs/Image`` (or ``CompressedImage``) with the
 sensor-data QoS and to its ``camera_info``; each time round its loop it takes every image waiting,
 keeps the newest and counts the others as dropped (latency stays bounded when the model is slower
-than the camera), runs the ``egodist run`` pipeline on it (a ``StreamProcessor``: pose, distance,
+than the camera), runs the ``egodist run`` pipeline on it (a ``Pipeline``: pose, distance,
 tracking, smoothing; the scene) and publishes the :class:`~egodist.ros.convert.Converter`'s messages
 stamped with the image's own header. Publishers are made per topic when a topic first has a message.
 
@@ -25,15 +25,7 @@ from typing import Any
 import numpy as np
 
 from egodist.camera import CameraError, Distortion
-from egodist.extrinsics import (
-    DEFAULT_BASE_FRAME,
-    TF_MESSAGE,
-    CameraPose,
-    TransformError,
-    TransformTree,
-    camera_pose,
-    scene_pitch_deg,
-)
+from egodist.extrinsics import DEFAULT_BASE_FRAME, TF_MESSAGE, CameraPose, TransformError, TransformTree, camera_pose
 from egodist.sources.base import Frame, Intrinsics
 
 REPORT_EVERY_S = 5.0
@@ -180,17 +172,15 @@ def sibling_camera_info(image_topic: str) -> str:
 
 
 class RosNode:
-    """The node's loop over one participant. ``processor``: a StreamProcessor (its estimator's camera
+    """The node's loop over one participant. ``processor``: a Pipeline with SceneSettings (its estimator's camera
     None = from camera_info); ``converter``: a Converter; ``say``: where reports go."""
 
     def __init__(self, participant: Any, processor: Any, converter: Any, config: NodeConfig,
                  say: Callable[[str], None], camera_given: bool, node_name: str = "egodist"):
         from egodist.ros.graph import GraphAnnouncer
         from egodist.ros.qos import sensor_data_qos, tf_qos, tf_static_qos
-        from egodist.scene import SceneGroups
 
         self.participant, self.processor, self.converter, self.config = participant, processor, converter, config
-        self.groups = SceneGroups()  # the stream's groups: held over frames, stable group ids (docs/scene.md)
         self.say, self.report = say, Reporter(say)
         self.camera_given = camera_given
         self.store = converter.typestore
@@ -334,13 +324,8 @@ class RosNode:
         frame = Frame(index=self.stats.frames, timestamp_s=t, image_bgr=img, name=self.config.image_topic,
                       extra={"ros_header": stamp}, source_time_s=t_stamp if t_stamp > 0 else None,
                       intrinsics=None if self.camera_given else intr, camera_pose=pose)
-        fr = self.processor.process(frame, dropped)
-        est = self.processor.estimator
-        cam = est.camera_of(fr.result)
-        pitch = scene_pitch_deg(self.config.pitch_deg if self.config.pitch_given else None, cam)
-        scene = fr.scene(cam, camera_height_m=self.config.camera_height_m, pitch_deg=pitch,
-                         min_score=self.config.min_score, groups=self.groups)
-        for topic, msgtype, msg in self.converter.frame(fr, cam, scene, stamp):
+        fr = self.processor.process(frame, dropped)  # the pipeline: camera, distances, tracks and scene
+        for topic, msgtype, msg in self.converter.frame(fr, fr.camera, fr.scene, stamp):
             self.publish(topic, msgtype, msg)
         self._last_stamp = stamp
         self.stats.frames += 1

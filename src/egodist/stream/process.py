@@ -1,4 +1,12 @@
-"""One frame through pose -> distance -> tracking -> smoothing, and its JSON Lines record.
+"""The per-frame pipeline: pose -> distance -> tracking -> smoothing -> the scene, and its JSON Lines record.
+
+``Pipeline`` (``StreamProcessor`` is its old name) is what ``egodist run``, ``egodist ros`` and the
+benchmarks call per frame. It resolves the frame's camera and pitch once (the estimator's one
+precedence, egodist.estimator.Estimator.camera_for: the user's camera, else the source's for this
+frame, else EXIF, else refusal; the pitch by egodist.extrinsics.camera_pitch_deg), measures each person
+once (PersonDistance: undistorted keypoints, cues, distance, the torso's ray), tracks and smooths them,
+and with ``SceneSettings`` builds the frame's scene from the smoothed people. ``FrameResult`` carries all
+of it (``camera``, ``scene``); its ``record()`` writes it, and the outputs only translate it.
 
 The record is ``ImageResult.to_dict()`` (schema egodist.estimate/1, raw per-frame values untouched)
 plus: ``frame``, ``timestamp_s``, ``source_time_s`` (the source's own clock: media position, capture
@@ -15,11 +23,13 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from egodist.camera import CameraError, CameraModel
 from egodist.estimator import Estimator
+from egodist.extrinsics import scene_pitch_deg
 from egodist.results import ImageResult, PersonDistance, rounded
 from egodist.sources.base import Frame, Intrinsics
 from egodist.sources.images import to_bgr8
@@ -27,9 +37,20 @@ from egodist.sources.rgbd.depth import depth_at
 from egodist.stream.smooth import DepthSmoother, Observation, Smoothed
 
 
+@dataclass(frozen=True)
+class SceneSettings:
+    """How the pipeline places each frame's people on the floor (egodist.scene)."""
+
+    camera_height_m: float | None = None
+    pitch_deg: float | None = None  # the user's --pitch; None: the frame camera's (extrinsics.scene_pitch_deg)
+    min_score: float = 0.2
+    in_record: bool = True  # into the JSON Lines record (run --scene); False: for the other outputs only
+
+
 @dataclass
 class FrameResult:
-    """What one frame gave: the raw result, ids and smoothed states, and timings (s)."""
+    """What one frame gave: the raw result, ids and smoothed states, the camera it was measured with,
+    its scene (with SceneSettings), and timings (s)."""
 
     frame: Frame
     result: ImageResult
@@ -39,9 +60,14 @@ class FrameResult:
     dropped: int = 0
     pose_s: float = 0.0
     total_s: float = 0.0
+    camera: CameraModel | None = None
+    scene: Any = None  # egodist.scene.Scene
+    scene_in_record: bool = False
 
     def record(self) -> dict:
         rec = self.result.to_dict()
+        if self.scene is not None and self.scene_in_record:
+            rec["scene"] = self.scene.to_dict()
         rec["frame"] = self.frame.index
         rec["timestamp_s"] = round(self.frame.timestamp_s, 4)
         st = self.frame.source_time_s
@@ -74,8 +100,8 @@ class FrameResult:
             out.append(p)
         return out
 
-    def scene(self, camera: CameraModel, *, camera_height_m: float | None = None, pitch_deg: float = 0.0,
-              min_score: float = 0.2, groups=None):
+    def build_scene(self, camera: CameraModel, *, camera_height_m: float | None = None, pitch_deg: float = 0.0,
+                    min_score: float = 0.2, groups=None):
         """The frame's social scene from the smoothed distances, people named by track id (a person not
         yet tracked, on their first frame, gets the negative id -1 - index). ``groups``: the stream's
         ``egodist.scene.SceneGroups`` (groups held over frames with stable ids); None: this frame alone.
@@ -92,7 +118,7 @@ class FrameResult:
                                  timestamp_s=self.frame.timestamp_s)
 
 
-class StreamProcessor:
+class Pipeline:
     """Stateful per-stream pipeline. ``tracker`` None = no ids and no smoothing (raw values only).
 
     Args:
@@ -106,12 +132,19 @@ class StreamProcessor:
         frames_origin: what the records say the frames' camera is ("bag:/camera/color/camera_info").
         pitch_from_frames: measure with each frame's ``camera_pose`` pitch (a bag's or the ROS node's
             TF) when it has one: for a run given no pitch. A frame without one keeps the last.
+        scene: build each frame's scene (SceneSettings), its groups held over the stream; None: no scene.
     """
 
     def __init__(self, estimator: Estimator, tracker=None, smoother: DepthSmoother | None = None, *,
                  camera_from_frames: bool = False, frames_origin: str | None = None,
-                 pitch_from_frames: bool = False):
+                 pitch_from_frames: bool = False, scene: SceneSettings | None = None):
         self.estimator = estimator
+        self.scene_settings = scene
+        self.groups = None
+        if scene is not None:
+            from egodist.scene import SceneGroups
+
+            self.groups = SceneGroups()  # the stream's groups: held over frames, stable group ids
         self.tracker = tracker
         self.camera_from_frames = camera_from_frames
         self.pitch_from_frames = pitch_from_frames
@@ -149,6 +182,13 @@ class StreamProcessor:
                                                source_pitch_deg=self._source_pitch)
         result.backend = self.estimator.backend.name
         fr = self.track(frame, result)
+        fr.camera = result.camera  # resolved once, by estimate_poses
+        settings = self.scene_settings
+        if settings is not None and fr.camera is not None:
+            fr.scene = fr.build_scene(fr.camera, camera_height_m=settings.camera_height_m,
+                                      pitch_deg=scene_pitch_deg(settings.pitch_deg, fr.camera),
+                                      min_score=settings.min_score, groups=self.groups)
+            fr.scene_in_record = settings.in_record
         fr.dropped, fr.pose_s, fr.total_s = dropped, t1 - t0, time.perf_counter() - t0
         return fr
 
@@ -174,3 +214,5 @@ class StreamProcessor:
         return {"tracklets": self.tracker.size if self.tracker else 0,
                 "filters": len(self.smoother.filters) if self.smoother else 0}
 
+
+StreamProcessor = Pipeline  # the name before issue 24

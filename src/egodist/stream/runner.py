@@ -1,4 +1,4 @@
-"""The stream loop: reader thread -> StreamProcessor -> sinks, until the source ends or ``stop`` is set."""
+"""The stream loop: reader thread -> Pipeline -> sinks, until the source ends or ``stop`` is set."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from egodist.sources.base import SourceError
-from egodist.stream.process import FrameResult, StreamProcessor
+from egodist.stream.process import FrameResult, Pipeline
 from egodist.stream.reader import FrameReader
 
 # Latencies kept for the summary (a bounded window: memory stays flat on endless streams).
@@ -46,7 +46,7 @@ class RunStats:
 Sink = Callable[[FrameResult], "bool | None"]  # returns False to stop the run
 
 
-def run_stream(source, processor: StreamProcessor, sinks: list[Sink], *, stop: threading.Event | None = None,
+def run_stream(source, processor: Pipeline, sinks: list[Sink], *, stop: threading.Event | None = None,
                queue_size: int = 2, report: Callable[[str], None] = print, max_frames: int | None = None,
                progress=None) -> RunStats:
     """Process ``source`` until it ends, ``stop`` is set, a sink returns False or max_frames.
