@@ -120,9 +120,43 @@ class PacedCamera:
         self.stopped = True
 
 
-def live(backend, frames, fps):
-    proc = Pipeline(Estimator("xtion-pro", backend), PersonTracker(frame_rate=fps))
-    return run_stream(PacedCamera(frames, fps), proc, [lambda fr: json.dumps(fr.record())], report=lambda m: None)
+def live(backend, frames, fps, keyframes=None):
+    """The frames as a live camera; with ``keyframes`` (egodist.stream.keyframes.KeyFrames) the pose model
+    on key frames only. Returns (stats, {frame index: [depth per person, in order]}, key frames)."""
+    proc = Pipeline(Estimator("xtion-pro", backend), PersonTracker(frame_rate=fps), keyframes=keyframes)
+    depths, keys = {}, [0]
+
+    def sink(fr):
+        json.dumps(fr.record())
+        depths[fr.frame.index] = [(p.box, p.depth_m) for p in fr.result.people]
+        keys[0] += fr.key_frame is not False
+
+    stats = run_stream(PacedCamera(frames, fps), proc, [sink], report=lambda m: None,
+                       queue_size=4 if keyframes is not None else 2)  # as egodist run does
+    return stats, depths, keys[0]
+
+
+def every_frame(backend, frames):
+    """{frame index: [(box, depth)]} with the model on every frame (the reference for key frames)."""
+    from egodist.sources.base import Frame
+
+    proc = Pipeline(Estimator("xtion-pro", backend), PersonTracker(frame_rate=30))
+    return {i: [(p.box, p.depth_m) for p in proc.process(Frame(i, i / 30, f)).result.people]
+            for i, f in enumerate(frames)}
+
+
+def depth_difference(ref, got) -> tuple[float, int]:
+    """Median |relative difference| of the depths of the same people (box IoU >= 0.3) in the same frames."""
+    from egodist.eval import box_iou as iou
+
+    diffs = []
+    for i, people in got.items():
+        for box, d in people:
+            best = max(ref.get(i, []), key=lambda r: iou(r[0], box) if r[0] and box else 0.0, default=None)
+            if d is None or best is None or best[1] is None or not box or not best[0] or iou(best[0], box) < 0.3:
+                continue
+            diffs.append(abs(d - best[1]) / best[1])
+    return (float(np.median(diffs)) if diffs else float("nan")), len(diffs)
 
 
 DATA = data_root()
@@ -176,10 +210,14 @@ def main() -> None:
     ap.add_argument("--live-fps", type=float, default=30.0,
                     help="also feed the frames as a live camera at this rate (0 = skip)")
     ap.add_argument("--no-recall", action="store_true", help="skip the real-image recall check")
+    ap.add_argument("--cores", type=int, nargs="+", default=None, metavar="N",
+                    help="pin the benchmark to these CPU cores (e.g. --cores 1: one core, as on a busy robot)")
     ap.add_argument("--repeat", type=int, default=3,
                     help="alternate bare and end-to-end runs this often and keep the fastest of each "
                          "(the machine is shared: the minimum is the least disturbed figure)")
     args = ap.parse_args()
+    if args.cores:
+        os.sched_setaffinity(0, set(args.cores))
     print(f"# {platform.machine()} {platform.processor() or ''}, nproc {os.cpu_count()}, "
           f"load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}, OpenCV {cv2.__version__}, "
           f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
@@ -209,13 +247,25 @@ def main() -> None:
                       f"{stats.percentile_ms(50, 'service'):>6.1f}  {stats.percentile_ms(95, 'service'):>6.1f}  "
                       f"{found:>18.2f}  {with_d:>20.2f}  {'+ annotated mp4' if vo else ''}")
         if args.live_fps:
-            print(f"# live: the same frames delivered as a {args.live_fps:g} fps camera (drop-oldest queue of 2); "
-                  "latency from the frame's arrival to its JSON line")
-            print("input  processed_fps  dropped  latency_p50_ms  latency_p95_ms")
+            from egodist.stream.keyframes import KeyFrames
+
+            cores = sorted(os.sched_getaffinity(0))
+            print(f"# live: the same frames delivered as a {args.live_fps:g} fps camera (drop-oldest queue of 2), "
+                  f"on {len(cores)} core(s) {cores}; latency from the frame's arrival to its JSON line; 'every "
+                  "frame': the model on each (--every-frame), 'key frames': egodist run's live default (the model "
+                  "as often as it keeps up, optical flow between); depth diff: median |relative difference| from "
+                  "the model on every frame, same people and frames")
+            print("input  mode         processed_fps  dropped  key_frames  latency_p50_ms  latency_p95_ms  "
+                  "depth_diff  n")
             for size in args.sizes:
-                st = live(MoveNet(input_size=size), frames, args.live_fps)
-                print(f"{size:>5}  {st.fps:>13.1f}  {st.dropped / (st.frames + st.dropped):>7.1%}  "
-                      f"{st.percentile_ms(50):>14.1f}  {st.percentile_ms(95):>14.1f}")
+                mn = MoveNet(input_size=size)
+                ref = every_frame(mn, frames)
+                for mode, kf in (("every frame", None), ("key frames", KeyFrames(auto=True))):
+                    st, got, keys = live(mn, frames, args.live_fps, kf)
+                    diff, n = depth_difference(ref, got)
+                    print(f"{size:>5}  {mode:<11}  {st.fps:>13.1f}  {st.dropped / (st.frames + st.dropped):>7.1%}  "
+                          f"{keys:>10}  {st.percentile_ms(50):>14.1f}  {st.percentile_ms(95):>14.1f}  "
+                          f"{diff:>10.2%}  {n}")
     if not args.no_recall:
         real_recall(args.sizes, args.data)
     print(f"# load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")

@@ -48,12 +48,15 @@ def receding(img: np.ndarray, n: int, start: float = 0.9, end: float = 0.45) -> 
     return frames, scales
 
 
-def track_hits(frames, truth, camera, backend, method, smoother_factory, skip=10):
-    """Per frame from ``skip`` on: (in 68%, in 95%) of the main track's smoothed interval (None if no track)."""
+def track_hits(frames, truth, camera, backend, method, smoother_factory, skip=10, pose_rate=0.0):
+    """Per frame from ``skip`` on: (in 68%, in 95%) of the main track's smoothed interval (None if no track).
+    ``pose_rate`` > 0: the pose model on key frames at that rate, optical flow between (egodist.stream.keyframes)."""
     from egodist.distance.methods import SYSTEMATIC_LOG_SD
+    from egodist.stream.keyframes import KeyFrames
 
     proc = Pipeline(Estimator(camera, backend, method=method), PersonTracker(frame_rate=30.0),
-                           smoother_factory(SYSTEMATIC_LOG_SD[method]))
+                    smoother_factory(SYSTEMATIC_LOG_SD[method]),
+                    keyframes=KeyFrames(pose_rate_hz=pose_rate) if pose_rate > 0 else None)
     hits = []
     for i, (img, z) in enumerate(zip(frames, truth)):
         fr = proc.process(Frame(i, i / 30.0, img))
@@ -76,6 +79,8 @@ def main(argv=None) -> int:
                     help="truth: the camera's pitch (Human3.6M's R) given to the estimator, as accuracy.py does by "
                          "default (shrinking the frame about its centre keeps the camera's angle to the body); "
                          "off: none")
+    ap.add_argument("--pose-rates", type=float, nargs="+", default=[0.0], metavar="HZ",
+                    help="key-frame rates to compare (0: the model on every frame, the default)")
     args = ap.parse_args(argv)
     if not (args.data / "h36m").is_dir():
         print(f"track_coverage: {args.data / 'h36m'} not present, nothing to measure")
@@ -86,8 +91,8 @@ def main(argv=None) -> int:
     smoothers = {"as built": lambda sys_sd: DepthSmoother(systematic_log_sd=sys_sd),
                  "all noise": lambda sys_sd: DepthSmoother(systematic_log_sd=0.0, correlated_noise=0.0)}
     totals: dict[tuple[str, str], list] = {}
-    print("| video | true depth m | method | smoother | frames with a track | in 68% | in 95% |")
-    print("|---|---|---|---|---|---|---|")
+    print("| video | true depth m | method | smoother | pose model | frames with a track | in 68% | in 95% |")
+    print("|---|---|---|---|---|---|---|---|")
     for gt in read_h36m(args.data / "h36m"):
         img = read_image(gt.image_path)
         frames, scales = receding(img, args.frames)
@@ -97,18 +102,20 @@ def main(argv=None) -> int:
         camera = gt.camera(distortion=False, pitch=args.pitch == "truth")
         for method in ("fused", "paper"):
             for label, factory in smoothers.items():
-                hits = track_hits(frames, truth, camera, backend, method, factory)
-                seen = [h for h in hits if h is not None]
-                totals.setdefault((method, label), []).extend(seen)
-                c68 = np.mean([a for a, _ in seen]) if seen else float("nan")
-                c95 = np.mean([b for _, b in seen]) if seen else float("nan")
-                print(f"| {gt.name} | {truth[0]:.1f}-{truth[-1]:.1f} | {method} | {label} | {len(seen)}/{len(hits)} | "
-                      f"{c68:.0%} | {c95:.0%} |")
+                for rate in args.pose_rates:
+                    hits = track_hits(frames, truth, camera, backend, method, factory, pose_rate=rate)
+                    seen = [h for h in hits if h is not None]
+                    model = "every frame" if rate <= 0 else f"key frames {rate:g} Hz"
+                    totals.setdefault((method, label, model), []).extend(seen)
+                    c68 = np.mean([a for a, _ in seen]) if seen else float("nan")
+                    c95 = np.mean([b for _, b in seen]) if seen else float("nan")
+                    print(f"| {gt.name} | {truth[0]:.1f}-{truth[-1]:.1f} | {method} | {label} | {model} | "
+                          f"{len(seen)}/{len(hits)} | {c68:.0%} | {c95:.0%} |")
     print()
-    print("| method | smoother | frames | in 68% | in 95% |")
-    print("|---|---|---|---|---|")
-    for (method, label), seen in totals.items():
-        print(f"| {method} | {label} | {len(seen)} | {np.mean([a for a, _ in seen]):.0%} | "
+    print("| method | smoother | pose model | frames | in 68% | in 95% |")
+    print("|---|---|---|---|---|---|")
+    for (method, label, model), seen in totals.items():
+        print(f"| {method} | {label} | {model} | {len(seen)} | {np.mean([a for a, _ in seen]):.0%} | "
               f"{np.mean([b for _, b in seen]):.0%} |")
     return 0
 

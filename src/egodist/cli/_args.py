@@ -113,6 +113,8 @@ FPS = finite_float(0, 1000, lo_open=True, unit="frames per second")
 SECONDS = finite_float(0, 86400, lo_open=True, unit="seconds")
 SECONDS_OR_ZERO = finite_float(0, 86400 * 365, unit="seconds; 0 = never")
 FRAMES = positive_int()
+POSE_RATE = finite_float(0, 1000, lo_open=True, unit="key frames per second")
+CPU_FRACTION = finite_float(0, 16, lo_open=True, unit="of one core")
 QUEUE = int_range(1, 1000, unit="frames")
 JOBS = int_range(1, 1024, unit="worker processes")
 THREADS = int_range(1, 256, unit="threads")
@@ -274,6 +276,34 @@ def add_pose_arguments(parser: argparse.ArgumentParser, *, method: bool = True) 
     g.add_argument("--method", default="fused", metavar="NAME",
                    help="distance method: fused (every body segment, with intervals; default), paper (the ear-torso "
                         "cue of Equation 1 alone), torso (0.48 m shoulder-hip segment)")
+
+
+def add_budget_arguments(parser: argparse.ArgumentParser) -> None:
+    """The CPU budget: key frames for the pose model, optical flow between them (egodist.stream.keyframes)."""
+    g = parser.add_argument_group("CPU budget (key frames)")
+    g.add_argument("--pose-rate", type=POSE_RATE, default=None, metavar="HZ",
+                   help="run the pose model at most HZ times a second of the source's time (key frames) and carry "
+                        "each person's keypoints between them by optical flow, with their added uncertainty; a "
+                        "key frame is also taken when the flow loses a person, a person moves fast or the carried "
+                        "keypoints grow too uncertain; a new person is found within 1/HZ s")
+    g.add_argument("--cpu", type=CPU_FRACTION, default=None, metavar="FRACTION",
+                   help="keep egodist's CPU to about FRACTION of one core (e.g. 0.5) by taking key frames as "
+                        "often as that allows (measured as it runs)")
+    g.add_argument("--every-frame", action="store_true",
+                   help="run the pose model on every frame, also on a live source that it cannot keep up with "
+                        "(the default there: key frames as often as the model keeps up, instead of dropping frames)")
+
+
+def keyframe_policy(args: argparse.Namespace, live: bool):
+    """The run's key-frame policy, or None (the model on every frame: files, --every-frame, or neither
+    flag on a source that waits for the model)."""
+    from egodist.stream.keyframes import KeyFrames
+
+    rate, cpu = getattr(args, "pose_rate", None), getattr(args, "cpu", None)
+    auto = live and not getattr(args, "every_frame", False)
+    if rate is None and cpu is None and not auto:
+        return None
+    return KeyFrames(pose_rate_hz=rate, cpu_fraction=cpu, auto=auto)
 
 
 def backend_spec(args: argparse.Namespace, jobs: int = 1) -> BackendSpec:

@@ -82,6 +82,7 @@ def register(sub) -> argparse.ArgumentParser:
     add_camera_arguments(p)
     add_pose_arguments(p)
     add_scene_arguments(p)
+    _args.add_budget_arguments(p)
     add_tf_arguments(p, "the robot")
     t = p.add_argument_group("tracking and smoothing")
     t.add_argument("--no-track", action="store_true", help="no ids and no smoothing: raw per-frame values only")
@@ -181,8 +182,9 @@ def run(args: argparse.Namespace) -> int:
     info_topic = args.camera_info_topic or sibling_camera_info(args.image_topic)
     frames_origin = None if camera is not None else f"camera_info:{info_topic}"
 
-    class _Src:  # what _processor reads of a source
+    class _Src:  # what _processor reads of a source: a camera, live (key frames when the model lags)
         fps = 30.0
+        live = True
 
     try:
         processor = _processor(args, _Src(), camera, frames_origin, scene=_scene_settings(args, messages=True))

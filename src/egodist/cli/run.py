@@ -36,6 +36,9 @@ EXAMPLES = """examples:
   egodist run day1/*.mp4 --hfov 60 --jobs 2 --out day1.jsonl
       a batch: one log, videos in the order given, two at a time (--resume continues a stopped one;
       --ray runs each video as a Ray task; docs/scale.md)
+  egodist run 0 --hfov 60 --cpu 0.5 --out live.jsonl
+      a webcam on half of one core: the pose model on key frames, optical flow between them
+      (--pose-rate 5: five model runs a second; docs/stream.md "Key frames")
   egodist run corridor.bag --out corridor.jsonl
       an RGB-D recording (or realsense, openni2): each person also gets sensor_depth_m, the depth
       image's reading at the torso point (pixel and 5x5 patch), beside the RGB estimate; with no
@@ -47,9 +50,12 @@ image folder uses each image's EXIF focal length. See docs/camera.md.
 
 Each output line is one frame: the 'egodist estimate' record (raw per-frame values) plus frame,
 timestamp_s, track_ids, per person track_id and smoothed {depth_m, interval68_m, ...},
-lost_tracks, events and dropped. Live sources drop the oldest frames when the model falls behind
-(counted in 'dropped'); files are read whole. Ctrl-C or SIGTERM ends the run with every output
-complete (exit status 130). Tracking needs the 'track' extra (pip install 'egodist[track]').
+lost_tracks, events and dropped. On a live source the pose model runs on key frames when it cannot
+keep up with the camera (optical flow carries the keypoints between them; each record's key_frame says
+which; --every-frame: the model on every frame, dropping the oldest frames instead, counted in
+'dropped'); files are read whole, every frame through the model unless --pose-rate or --cpu.
+Ctrl-C or SIGTERM ends the run with every output complete (exit status 130). Tracking needs the
+'track' extra (pip install 'egodist[track]').
 """
 
 
@@ -92,8 +98,9 @@ def register(sub) -> argparse.ArgumentParser:
     s.add_argument("--folder-fps", type=_args.FPS, default=30.0, metavar="F",
                    help="frame rate of an image folder (default 30)")
     s.add_argument("--max-frames", type=_args.FRAMES, metavar="N", help="stop after N frames")
-    s.add_argument("--queue", type=_args.QUEUE, default=2, metavar="N",
-                   help="frames buffered between reader and model (default 2)")
+    s.add_argument("--queue", type=_args.QUEUE, default=None, metavar="N",
+                   help="frames buffered between reader and model (default 2; 4 with key frames, so the frames "
+                        "that arrive while the model runs on a key frame wait instead of being dropped)")
     s.add_argument("--open-timeout", type=_args.SECONDS, default=10.0, metavar="S",
                    help="streams: seconds to wait when opening (default 10)")
     s.add_argument("--read-timeout", type=_args.SECONDS, default=5.0, metavar="S",
@@ -104,6 +111,7 @@ def register(sub) -> argparse.ArgumentParser:
                    help="add the social scene of every frame (floor positions, orientations, zones, F-formations, "
                         "from the smoothed distances, people by track id) under 'scene' in the log")
     add_scene_arguments(p)
+    _args.add_budget_arguments(p)
     add_tf_arguments(p, "a ROS bag")
     t = p.add_argument_group("tracking and smoothing")
     t.add_argument("--no-track", action="store_true", help="no ids and no smoothing: raw per-frame values only")
@@ -161,7 +169,8 @@ def run_one(args: argparse.Namespace, backend=None) -> int:
     stats = None
     status = None
     try:
-        stats = run_stream(source, processor, [outputs.sink()], stop=stop, queue_size=args.queue,
+        queue = args.queue or (4 if processor.keyframes is not None else 2)
+        stats = run_stream(source, processor, [outputs.sink()], stop=stop, queue_size=queue,
                            report=report, max_frames=args.max_frames,
                            progress=progress.update if progress is not None else None)
     except OutputError as exc:
@@ -315,7 +324,8 @@ def _processor(args: argparse.Namespace, source, camera, frames_origin: str | No
         raise _Refused(str(exc)) from None
     from_frames = camera is None and frames_origin != "exif"
     return Pipeline(estimator, tracker, camera_from_frames=from_frames, frames_origin=frames_origin,
-                    pitch_from_frames=getattr(args, "pitch", None) is None, scene=scene)
+                    pitch_from_frames=getattr(args, "pitch", None) is None, scene=scene,
+                    keyframes=_args.keyframe_policy(args, live=bool(getattr(source, "live", False))))
 
 
 class _Outputs:

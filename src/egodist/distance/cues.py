@@ -282,6 +282,13 @@ def keypoint_sd_px(depth_m: float, fx: float, image_size: tuple[int, int] | None
     return np.hypot(model, floor)
 
 
+def pose_noise_px(pose: Pose, depth_m: float, fx: float, image_size: tuple[int, int] | None) -> np.ndarray:
+    """The pose's per-axis keypoint noise (px): the model's (``keypoint_sd_px``) and, for keypoints
+    carried from a key frame by optical flow, what the flow added (``Pose.carried_sd_px``)."""
+    sd = keypoint_sd_px(depth_m, fx, image_size)
+    return sd if pose.carried_sd_px is None else np.hypot(sd, pose.carried_sd_px)
+
+
 def focal_along(u: np.ndarray, fx: float, fy: float) -> float:
     """Focal length (px per unit normalised length) along pixel direction u."""
     return 1.0 / math.hypot(u[0] / fx, u[1] / fy)

@@ -38,8 +38,8 @@ from egodist.distance.cues import (
     cue_covariance,
     focal_along,
     focal_lengths,
-    keypoint_sd_px,
     measure_cues,
+    pose_noise_px,
 )
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.intervals import Interval, linear_sd_m
@@ -152,7 +152,7 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     f = math.sqrt(fx * fy)
     # The posture, read against the keypoint noise expected at the cues' depth.
     rough = float(np.median([c.length_m * focal_along(c.direction, fx, fy) / c.length_px for c in cues]))
-    rough_noise = keypoint_sd_px(rough, f, camera.image_size)
+    rough_noise = pose_noise_px(seen, rough, f, camera.image_size)
     posture = classify(seen, min_score, rough_noise)
     # The legs' choice of sides and the standing height's check need the noise: measure again.
     cues = measure_cues(seen, min_score, noise_px=rough_noise * noise_scale, leg_allowance=leg_allowance)
@@ -178,7 +178,7 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     # to the depth: a seated person's legs stay where they are, so it counts as systematic).
     extra = np.array([c.extra_log_sd for c in cues])
     offset = np.array([c.depth_offset_m for c in cues]) / z0
-    sd_kp = keypoint_sd_px(z0, f, camera.image_size)
+    sd_kp = pose_noise_px(seen, z0, f, camera.image_size)
     own = np.array([population.own_log_sd(c.name) for c in cues])
     raw = cue_covariance(cues, sd_kp) * noise_scale ** 2
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from egodist.camera import EAR_TORSO_LENGTH_M, EAR_TORSO_LENGTH_SD_M, CameraModel
-from egodist.distance.cues import focal_lengths, keypoint_sd_px
+from egodist.distance.cues import focal_lengths, pose_noise_px
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.intervals import log_intervals, log_sd_of_cv, upper_sd_m
 from egodist.distance.measure import DEFAULT_MIN_SCORE, measure_ear_torso
@@ -41,10 +41,10 @@ _YAW = np.linspace(-math.pi / 2, math.pi / 2, 2001)
 VIEW_LOG_MEAN = float(np.mean(np.log(np.hypot(1.0, EAR_LATERAL_OFFSET_M / EAR_TORSO_M * np.cos(_YAW)))))
 
 
-def _d_et_noise_px(et, depth: float, camera: CameraModel) -> float:
+def _d_et_noise_px(et, depth: float, camera: CameraModel, pose: Pose) -> float:
     """SD (pixels) of D_et from the ear's and the torso point's noise along the ear-torso line."""
     fx, fy = focal_lengths(camera)
-    sd = keypoint_sd_px(depth, math.sqrt(fx * fy), camera.image_size)
+    sd = pose_noise_px(pose, depth, math.sqrt(fx * fy), camera.image_size)
     ear = sd[KP[f"{et.ear_side}_ear"]]
     shoulders = sd[[KP["left_shoulder"], KP["right_shoulder"]]]
     # The shoulder midpoint averages two points; OpenPose's Neck is one point of about a shoulder's noise.
@@ -67,7 +67,7 @@ def paper_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
         return est.refused(f"D_et = {et.d_et_px:.1f} px is at or below the profile's a = {camera.a:.1f} px")
     # Body size, the view and the two keypoints' noise are independent relative errors.
     scale = PAPER_NOISE_SCALE if noise_scale is None else noise_scale
-    noise_px = max(scale * _d_et_noise_px(et, depth, camera), math.sqrt(2) * KEYPOINT_SD_PX)
+    noise_px = max(scale * _d_et_noise_px(et, depth, camera, pose), math.sqrt(2) * KEYPOINT_SD_PX)
     keypoints = log_sd_of_cv(noise_px / et.d_et_px)
     systematic = math.hypot(PAPER_SYSTEMATIC_LOG_SD, camera.focal_log_sd)
     log_sd = math.sqrt(systematic ** 2 + VIEW_LOG_SD ** 2 + keypoints ** 2)

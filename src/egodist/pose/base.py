@@ -55,6 +55,9 @@ class Pose:
         score: the person's detection confidence.
         extra: layout-specific points beyond COCO-17, name -> (x, y, score), e.g. OpenPose "neck".
         layout: where the points came from ("movenet", "openpose-body25", ...).
+        carried_sd_px: (17,) per-axis SD (px) the keypoints gained by being carried from the last key
+            frame by optical flow (egodist.stream.flow), beyond the model's own noise; None: found by
+            the model in this frame.
     """
 
     keypoints: np.ndarray
@@ -63,6 +66,7 @@ class Pose:
     score: float = 1.0
     extra: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     layout: str = "coco17"
+    carried_sd_px: np.ndarray | None = None
 
     def point(self, name: str) -> tuple[np.ndarray, float]:
         """(xy, score) of a named point, COCO-17 or extra; score 0 if absent."""

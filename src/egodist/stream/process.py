@@ -30,10 +30,13 @@ import numpy as np
 from egodist.camera import CameraError, CameraModel
 from egodist.estimator import Estimator
 from egodist.extrinsics import scene_pitch_deg
+from egodist.pose.base import Pose
 from egodist.results import ImageResult, PersonDistance, rounded
 from egodist.sources.base import Frame, Intrinsics
 from egodist.sources.images import to_bgr8
 from egodist.sources.rgbd.depth import depth_at
+from egodist.stream.flow import carry, to_gray
+from egodist.stream.keyframes import KeyFrames
 from egodist.stream.smooth import DepthSmoother, Observation, Smoothed
 
 
@@ -63,6 +66,8 @@ class FrameResult:
     camera: CameraModel | None = None
     scene: Any = None  # egodist.scene.Scene
     scene_in_record: bool = False
+    key_frame: bool | None = None  # with key frames (egodist.stream.keyframes): did the pose model run
+    key_reason: str | None = None  # why (schedule, flow lost, ...) or "carried"
 
     def record(self) -> dict:
         rec = self.result.to_dict()
@@ -87,6 +92,9 @@ class FrameResult:
             rec["camera_pose"] = pose.to_dict()
         rec["events"] = list(self.frame.events)
         rec["dropped"] = self.dropped
+        if self.key_frame is not None:  # only with key frames: the records of every-frame runs are as before
+            rec["key_frame"] = self.key_frame
+            rec["key_reason"] = self.key_reason
         return rec
 
     def display_people(self) -> list[PersonDistance]:
@@ -133,12 +141,18 @@ class Pipeline:
         pitch_from_frames: measure with each frame's ``camera_pose`` pitch (a bag's or the ROS node's
             TF) when it has one: for a run given no pitch. A frame without one keeps the last.
         scene: build each frame's scene (SceneSettings), its groups held over the stream; None: no scene.
+        keyframes: run the pose model on key frames only and carry the keypoints between them by
+            optical flow (egodist.stream.keyframes.KeyFrames); None: the model on every frame.
     """
 
     def __init__(self, estimator: Estimator, tracker=None, smoother: DepthSmoother | None = None, *,
                  camera_from_frames: bool = False, frames_origin: str | None = None,
-                 pitch_from_frames: bool = False, scene: SceneSettings | None = None):
+                 pitch_from_frames: bool = False, scene: SceneSettings | None = None,
+                 keyframes: KeyFrames | None = None):
         self.estimator = estimator
+        self.keyframes = keyframes if keyframes is not None and keyframes.active else None
+        self._prev_gray: np.ndarray | None = None
+        self._prev_poses: list[Pose] = []
         self.scene_settings = scene
         self.groups = None
         if scene is not None:
@@ -176,12 +190,31 @@ class Pipeline:
         if self.pitch_from_frames and frame.camera_pose is not None:
             self._source_pitch = frame.camera_pose.pitch_deg  # the latest the source gave holds until the next
         h, w = img.shape[:2]
-        poses = self.estimator.backend(img)
+        kf, c0 = self.keyframes, time.process_time()
+        poses, key, why = None, None, None
+        if kf is not None:
+            kf.observe_frame(frame.timestamp_s)
+            gray = to_gray(img)
+            carried = None if self._prev_gray is None or self._prev_gray.shape != gray.shape else \
+                carry(self._prev_gray, gray, self._prev_poses, self.estimator.min_score)
+            key, why = kf.is_key(frame.timestamp_s, carried)
+            if not key and carried is not None:
+                poses = [c.pose for c in carried if c.kept > 0]
+            self._prev_gray = gray
+        if poses is None:
+            m0, c1 = time.perf_counter(), time.process_time()
+            poses = self.estimator.backend(img)
+            if kf is not None:
+                kf.timed_model(time.perf_counter() - m0, time.process_time() - c1)
+                kf.last_key_s = frame.timestamp_s
         t1 = time.perf_counter()
         result = self.estimator.estimate_poses(poses, w, h, frame.name, source_camera=self._source_camera,
                                                source_pitch_deg=self._source_pitch)
         result.backend = self.estimator.backend.name
+        if kf is not None:
+            self._prev_poses = poses
         fr = self.track(frame, result)
+        fr.key_frame, fr.key_reason = key, why
         fr.camera = result.camera  # resolved once, by estimate_poses
         settings = self.scene_settings
         if settings is not None and fr.camera is not None:
@@ -190,6 +223,8 @@ class Pipeline:
                                       min_score=settings.min_score, groups=self.groups)
             fr.scene_in_record = settings.in_record
         fr.dropped, fr.pose_s, fr.total_s = dropped, t1 - t0, time.perf_counter() - t0
+        if kf is not None and not key:
+            kf.timed_carry(time.process_time() - c0)
         return fr
 
     def track(self, frame: Frame, result: ImageResult) -> FrameResult:
