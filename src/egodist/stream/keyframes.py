@@ -72,10 +72,12 @@ class KeyFrames:
         previous frame (None: nothing to carry from)."""
         if not self.active:
             return True, "every frame"
-        if carried is None or self.last_key_s is None:
+        if self.last_key_s is None:
             return True, "first"
         if t - self.last_key_s >= self.interval_s() - 1e-6:
             return True, "schedule"
+        if carried is None:
+            return True, "no flow"  # nothing to carry from (the image size changed)
         for c in carried:
             box = c.pose.box
             h = (box[3] - box[1]) if box is not None else 0.0

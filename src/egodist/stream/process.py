@@ -195,8 +195,9 @@ class Pipeline:
         if kf is not None:
             kf.observe_frame(frame.timestamp_s)
             gray = to_gray(img)
-            carried = None if self._prev_gray is None or self._prev_gray.shape != gray.shape else \
-                carry(self._prev_gray, gray, self._prev_poses, self.estimator.min_score)
+            carried = None  # no flow while the model keeps up with every frame (the live default, mostly)
+            if kf.interval_s() > 0 and self._prev_gray is not None and self._prev_gray.shape == gray.shape:
+                carried = carry(self._prev_gray, gray, self._prev_poses, self.estimator.min_score)
             key, why = kf.is_key(frame.timestamp_s, carried)
             if not key and carried is not None:
                 poses = [c.pose for c in carried if c.kept > 0]
