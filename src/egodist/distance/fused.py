@@ -215,9 +215,8 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     dof = len(used) - 1
     if dof > 0 and (chi2 > dof + 2.0 * math.sqrt(2.0 * dof) or posture.folded) and med0 < mean_y:
         post = post.shifted(med0 - mean_y)
-    med = post.quantile(0.5)
-    i68 = (post.quantile(0.1587), post.quantile(0.8413))
-    i95 = (post.quantile(0.025), post.quantile(0.975))
+    med, lo68, hi68, lo95, hi95 = (float(q) for q in post.quantiles([0.5, 0.1587, 0.8413, 0.025, 0.975]))
+    i68, i95 = (lo68, hi68), (lo95, hi95)
     rejected: dict[int, str] = {i: cues[i].refused for i in range(len(cues)) if cues[i].refused}
     for i in keep:
         if i not in used:

@@ -23,9 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import brentq
-from scipy.special import ndtr
+from scipy.special import ndtr, ndtri
 
 from egodist.distance.population import ADULTS, Population
+
+SQRT_2PI = math.sqrt(2 * math.pi)
 
 
 @dataclass(frozen=True)
@@ -44,11 +46,31 @@ class LogDepthPosterior:
         return float(self.weights @ ndtr((x - self.means) / np.sqrt(self.variances)))
 
     def quantile(self, p: float) -> float:
+        return float(self.quantiles([p])[0])
+
+    def quantiles(self, ps) -> np.ndarray:
+        """The quantiles at probabilities ``ps``, all at once: Newton's method on the mixture's CDF from
+        the moment-matched normal (a few vectorised steps for every p; per-frame cost matters), to
+        1e-10 in log-depth; bracketed root finding where Newton does not settle."""
+        ps = np.asarray(ps, float)
         sd = np.sqrt(self.variances)
         if not (np.isfinite(self.means).all() and np.isfinite(sd).all() and np.isfinite(self.weights).all()):
-            return math.nan  # degenerate keypoints: the caller reports no distance
+            return np.full(ps.shape, math.nan)  # degenerate keypoints: the caller reports no distance
         lo, hi = float(np.min(self.means - 9 * sd)), float(np.max(self.means + 9 * sd))
-        return float(brentq(lambda x: self.cdf(x) - p, lo, hi, xtol=1e-7))
+        x = np.clip(self.mean + math.sqrt(self.variance) * ndtri(ps), lo, hi)
+        for _ in range(20):
+            z = (x[:, None] - self.means) / sd
+            f = ndtr(z) @ self.weights - ps
+            dens = (np.exp(-0.5 * z * z) / (sd * SQRT_2PI)) @ self.weights
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step = f / dens
+            x = np.clip(x - step, lo, hi)
+            if np.all(np.abs(step) < 1e-10):
+                break
+        for i in np.flatnonzero(~np.isfinite(x) | (np.abs(ndtr((x[:, None] - self.means) / sd) @ self.weights
+                                                          - ps) > 1e-9)):
+            x[i] = brentq(lambda v, p=ps[i]: self.cdf(v) - p, lo, hi, xtol=1e-12)
+        return x
 
     @property
     def mean(self) -> float:
