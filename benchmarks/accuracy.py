@@ -46,11 +46,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from egodist.atomic import atomic_write_bytes, atomic_write_text  # noqa: E402
 from egodist.estimator import people_from_poses  # noqa: E402
 from egodist.eval import READERS, DatasetError, box_iou, data_root  # noqa: E402
 from egodist.eval.calibration_metrics import LEVELS, count_range, pit_histogram, pit_of_interval, reliability  # noqa: E402
 from egodist.eval.error_metrics import binned_curve, signed_error  # noqa: E402
+from egodist.safe_output import atomic_write_bytes, atomic_write_text  # noqa: E402
 from egodist.sources.images import ImageError, read_image  # noqa: E402
 
 METHODS = ("paper", "torso", "fused")
@@ -118,7 +118,7 @@ def scaled_fusions(pose, cam):
     """Per method (fused, paper), the estimate of one pose at each candidate keypoint-noise scale."""
     from egodist.distance.fused import fuse
     from egodist.distance.paper import paper_distance
-    from egodist.distance.undistort import undistort_pose
+    from egodist.pose.undistort import undistort_pose
 
     seen = undistort_pose(pose, cam)
     out: dict = {"fused": {}, "paper": {}}
@@ -143,7 +143,7 @@ def family(dataset: str) -> str:
 def leg_fusions(pose, cam):
     """The fused depth of one pose at each candidate leg allowance (JSON-ready)."""
     from egodist.distance.fused import fuse
-    from egodist.distance.undistort import undistort_pose
+    from egodist.pose.undistort import undistort_pose
 
     seen = undistort_pose(pose, cam)
     out = {}
@@ -296,7 +296,7 @@ def frame_camera(frame, mode: str, folder: Path):
     (that calibration written to a camera file and read back as --intrinsics does), ``fx`` (--fx only:
     the principal point at the centre, no distortion)."""
     if mode == "files":
-        from egodist.intrinsics import read_intrinsics
+        from egodist.camera.files import read_intrinsics
 
         return read_intrinsics(write_camera_file(frame, folder))
     if mode == "fx":

@@ -67,10 +67,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from egodist.atomic import atomic_write_text  # noqa: E402
 from egodist.eval import data_root  # noqa: E402
 from egodist.eval.fformation import DATASETS, dataset_of, median_nn, read_annotations, sequence_dirs  # noqa: E402
 from egodist.eval.group_metrics import Counts, flicker, match_frame  # noqa: E402
+from egodist.safe_output import atomic_write_text  # noqa: E402
 from egodist.scene import groups as G  # noqa: E402
 from egodist.scene.temporal import GroupTracker, Hysteresis  # noqa: E402
 

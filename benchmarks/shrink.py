@@ -45,9 +45,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from egodist.atomic import atomic_write_bytes, atomic_write_text  # noqa: E402
 from egodist.estimator import people_from_poses  # noqa: E402
 from egodist.eval import READERS, box_iou, data_root  # noqa: E402
+from egodist.safe_output import atomic_write_bytes, atomic_write_text  # noqa: E402
 from egodist.sources.images import read_image  # noqa: E402
 
 IOU_MIN = 0.3  # the match of benchmarks/accuracy.py

@@ -2,7 +2,7 @@
 ANSUR II bodies: each segment turned forward from the vertical about the joint below it, so a
 seated, squatting or bent person has the same segment lengths as standing, and nothing comes from
 the estimator's priors. ``pitched`` turns a level camera's points into those of a camera at the
-same place pitched down (egodist.geometry, REP 103: down positive)."""
+same place pitched down (egodist.camera.frames, REP 103: down positive)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from egodist.geometry import floor_to_camera, optical_to_rep
+from egodist.camera.frames import floor_to_camera, optical_to_rep
 from egodist.pose.base import KP
 from skeletons import MEAN_BODY, Body, standing
 

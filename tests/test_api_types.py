@@ -8,10 +8,10 @@ import pytest
 
 import egodist
 from egodist.camera import CameraModel, HfovCamera
+from egodist.camera.profiles import XTION_PRO
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.methods import METHODS
 from egodist.estimator import Estimator, people_from_poses
-from egodist.profile import XTION_PRO
 from egodist.results import ImageResult, PersonDistance
 from egodist.scene import build_scene
 from egodist.testing.people import skeleton_pose

@@ -6,8 +6,8 @@ import pytest
 
 from conftest import row
 from egodist.camera import Alignment
+from egodist.camera.profiles import load_profile
 from egodist.cli.main import main
-from egodist.profile import load_profile
 from egodist.testing import samples as synthetic
 
 

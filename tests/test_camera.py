@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from egodist.camera import EAR_TORSO_LENGTH_M, CameraError, CameraModel, HfovCamera
-from egodist.profile import XTION_PRO, load_profile, resolve_camera, save_profile
+from egodist.camera.profiles import XTION_PRO, load_profile, resolve_camera, save_profile
 
 
 def test_equation_one_round_trip():

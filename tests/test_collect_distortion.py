@@ -9,8 +9,8 @@ import pytest
 from egodist.calibration.collect import CollectOptions, CollectStats, frame_samples
 from egodist.camera import Distortion
 from egodist.distance.measure import measure_ear_torso
-from egodist.distance.undistort import undistort_pose
 from egodist.pose.base import Pose
+from egodist.pose.undistort import undistort_pose
 from egodist.sources.base import Intrinsics
 from egodist.sources.rgbd.frames import RGBDFrame
 from skeletons import place, standing

@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 
 from egodist.camera import CameraError, CameraModel, Distortion
-from egodist.distance.undistort import distort_points, undistort_points, undistort_pose
+from egodist.camera.undistort import distort_points, undistort_points
 from egodist.estimator import Estimator, people_from_poses
 from egodist.pose.base import KP, Pose
+from egodist.pose.undistort import undistort_pose
 from egodist.scene import build_scene
 from skeletons import place, random_body, standing, torso_depth
 

@@ -14,10 +14,10 @@ import pytest
 from PIL import Image, TiffImagePlugin
 
 from egodist.camera import CameraError
+from egodist.camera.exif import DIAGONAL_35MM, camera_from_exif
+from egodist.camera.profiles import XTION_PRO, resolve_camera
 from egodist.estimator import Estimator
-from egodist.exif import DIAGONAL_35MM, camera_from_exif
 from egodist.output.annotate import annotate, camera_line
-from egodist.profile import XTION_PRO, resolve_camera
 
 EXIF_IFD = 0x8769
 FAST = ["--tiles", "off", "--quiet"]

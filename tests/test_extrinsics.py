@@ -1,5 +1,5 @@
-"""The camera's pose from a TF tree (egodist.extrinsics): pitch, roll and height of an optical frame
-in the robot's base frame, checked against egodist.geometry's floor frame (REP 103), a moving head
+"""The camera's pose from a TF tree (egodist.camera.extrinsics): pitch, roll and height of an optical frame
+in the robot's base frame, checked against egodist.camera.frames's floor frame (REP 103), a moving head
 on /tf, and the refusals."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from egodist.extrinsics import TransformError, TransformTree, camera_pose
-from egodist.geometry import camera_to_floor
+from egodist.camera.extrinsics import TransformError, TransformTree, camera_pose
+from egodist.camera.frames import camera_to_floor
 
 # REP 103's optical frame in its camera_link (x forward, y left, z up): z = x_link, x = -y_link, y = -z_link.
 OPTICAL_IN_LINK = Rotation.from_matrix(np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])).as_quat()
@@ -102,7 +102,7 @@ def test_the_scene_pitch_has_one_rule_given_then_the_cameras_own_then_level():
     from dataclasses import replace
 
     from egodist.camera import CameraModel
-    from egodist.extrinsics import scene_pitch_deg
+    from egodist.camera.extrinsics import scene_pitch_deg
 
     cam = CameraModel.from_intrinsics(600.0, 640, 480)
     assert scene_pitch_deg(None, None) == 0.0 and scene_pitch_deg(None, cam) == 0.0  # level, said nowhere else
@@ -115,7 +115,7 @@ def test_the_camera_pitch_precedence_is_given_then_the_source_then_the_cameras_o
     from dataclasses import replace
 
     import egodist
-    from egodist.extrinsics import camera_pitch_deg
+    from egodist.camera.extrinsics import camera_pitch_deg
 
     assert camera_pitch_deg(None, None, None) is None  # unknown: the distances take a level camera
     assert camera_pitch_deg(None, None, 4.0) == 4.0 and camera_pitch_deg(None, 9.0, 4.0) == 9.0

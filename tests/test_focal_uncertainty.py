@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from egodist.camera import CameraError, CameraModel
+from egodist.camera.profiles import load_profile, save_profile
 from egodist.distance.methods import METHODS
-from egodist.profile import load_profile, save_profile
 from skeletons import place, pose_of, standing
 
 CAM = CameraModel(k=178.6, fx=1000.0, fy=1000.0, cx=639.5, cy=359.5, image_size=(1280, 720))
@@ -43,7 +43,7 @@ def test_profiles_keep_the_focal_uncertainty_and_refuse_a_bad_one(tmp_path):
 
 
 def test_exif_cameras_say_how_sure_their_focal_length_is():
-    from egodist import exif
+    from egodist.camera import exif
 
     plane = exif.camera_from_tags({exif._FOCAL_LENGTH: 4.0, exif._FOCAL_PLANE_X: 1000.0, exif._FOCAL_PLANE_UNIT: 4},
                                   (1280, 720))

@@ -197,9 +197,9 @@ def test_profile_with_one_side_visible_uses_that_side():
 
 
 def test_paper_interval_follows_the_ears_mean_view_offset_only_for_k_from_the_focal_length():
+    from egodist.camera.profiles import XTION_PRO
     from egodist.distance.measure import measure_ear_torso
     from egodist.distance.paper import VIEW_LOG_MEAN, paper_distance
-    from egodist.profile import XTION_PRO
 
     pose = pose_of(place(standing(), 0.0, 5.0, 30.0))
     est = paper_distance(pose, CAM)  # k = fx * L: Equation 1 reads near by the ear's sideways offset

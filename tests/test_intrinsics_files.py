@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from egodist.camera import CameraError, Distortion
+from egodist.camera.files import read_intrinsics
+from egodist.camera.profiles import load_profile
 from egodist.cli.main import main
-from egodist.intrinsics import read_intrinsics
-from egodist.profile import load_profile
 from egodist.sources.rgbd.folder import FolderSource, tum_intrinsics
 from egodist.testing import samples as synthetic
 from fuzzkit import PHOTO
@@ -144,7 +144,7 @@ def test_opencv_distortion_models_by_count_and_by_name(tmp_path):
 
 def test_a_profile_is_read_by_the_same_flag(tmp_path, by_fx):
     from egodist.camera import CameraModel
-    from egodist.profile import save_profile
+    from egodist.camera.profiles import save_profile
 
     p = tmp_path / "cam.json"
     save_profile(CameraModel.from_intrinsics(FX, W, H, fy=FY, cx=CX, cy=CY), p)

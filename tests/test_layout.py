@@ -14,8 +14,9 @@ PKG = SRC / "egodist"
 
 # Stages in data-flow order: a module may import its own stage and earlier ones only.
 STAGES = [
-    {"errors", "atomic", "jsonfile", "geometry"},  # shared ground: error classes, safe file writing, coordinate frames
-    {"camera", "profile", "intrinsics", "exif", "extrinsics"},  # the camera maths; profiles; camera files; EXIF; TF
+    {"errors", "safe_output", "atomic", "jsonfile"},  # shared ground: error classes, safe file writing, JSON files
+    # the camera package (model, lens, frames, TF, camera files, profiles, EXIF); the old module names of its parts
+    {"camera", "profile", "intrinsics", "exif", "extrinsics", "geometry"},
     {"pose", "sources"},  # frames in, keypoints out
     {"distance", "results"},  # keypoints -> cues -> depth; the typed results
     {"estimator"},  # the whole per-image path
@@ -111,3 +112,20 @@ def test_no_import_cycles():
         if state.get(n) is None:
             visit(n, [n])
     assert cycles == []
+
+
+def test_the_camera_package_knows_nothing_of_people():
+    """egodist.camera is below the pose model and the distance model: a camera, its lens, its frames and
+    its files, never a keypoint or a body."""
+    bad = [f"{m} -> {d}" for m, deps in graph().items() if m.startswith("egodist.camera")
+           for d in deps if top(d) not in ("camera", "errors", "safe_output", "jsonfile")]
+    assert bad == []
+
+
+def test_the_outputs_never_import_the_distance_model():
+    """The outputs translate the pipeline's records (files, images, video, ROS messages, the web view):
+    none computes a distance of its own, so none imports egodist.distance or the estimator."""
+    outputs = ("output", "ros", "web")
+    bad = [f"{m} -> {d}" for m, deps in graph().items() if top(m) in outputs
+           for d in deps if top(d) in ("distance", "estimator")]
+    assert bad == []

@@ -5,9 +5,9 @@ from functools import partial
 
 import pytest
 
+from egodist.camera.profiles import XTION_PRO
 from egodist.estimator import people_from_poses as _people_from_poses
 from egodist.pose.openpose import OpenPoseError, poses_from_openpose, read_openpose_json
-from egodist.profile import XTION_PRO
 
 # These tests are about the paper's cue itself (Equation 1 on the ear-torso segment).
 people_from_poses = partial(_people_from_poses, method="paper")

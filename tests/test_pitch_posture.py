@@ -2,7 +2,7 @@
 skeletons of ANSUR II proportions (tests/skeletons.py) with known truth, and on Human3.6M when the
 shared data is there.
 
-A pitched camera is a level camera's points rotated by egodist.geometry (REP 103, down positive):
+A pitched camera is a level camera's points rotated by egodist.camera.frames (REP 103, down positive):
 the same body at the same place, seen by a camera looking down. Postures are built joint by joint
 in the body's sagittal plane from the same segment lengths (seated on a chair, squatting, bent
 forward: tests/postures.py), so nothing here comes from the estimator's priors."""
@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from egodist.camera import CameraError, CameraModel
+from egodist.camera.profiles import load_profile, save_profile
 from egodist.cli.main import main
 from egodist.distance.fused import fused_distance
 from egodist.distance.pitch import level_points, world_down
@@ -24,7 +25,6 @@ from egodist.distance.posture import classify
 from egodist.estimator import Estimator, people_from_poses
 from egodist.eval import data_root
 from egodist.pose.base import KP
-from egodist.profile import load_profile, save_profile
 from egodist.results import CSV_COLUMNS, ImageResult
 from postures import POSTURE_MAKERS, folded, pitched
 from skeletons import MEAN_BODY, Body, place, pose_of, project, random_body, seated, standing, torso_depth
@@ -56,7 +56,7 @@ def test_level_points_are_what_a_level_camera_sees():
     for pitch in (-15.0, 10.0, 35.0):
         seen = project(pitched(lvl, pitch), **K)
         assert level_points(seen, pitch, (1000.0, 1000.0, 639.5, 359.5)) == pytest.approx(project(lvl, **K), abs=1e-6)
-    # The world's down in the pitched optical frame, as egodist.geometry has it.
+    # The world's down in the pitched optical frame, as egodist.camera.frames has it.
     assert world_down(12.0) == pytest.approx(pitched(np.array([[0.0, 1.0, 0.0]]), 12.0)[0], abs=1e-12)
 
 

@@ -281,7 +281,7 @@ def test_people_and_join_goals_go_into_the_base_frame_by_the_frames_tf_pose():
     # model alone would put them as if the camera were at the origin looking along x).
     from scipy.spatial.transform import Rotation
 
-    from egodist.extrinsics import TransformTree, camera_pose
+    from egodist.camera.extrinsics import TransformTree, camera_pose
 
     tree = TransformTree()
     link = Rotation.from_euler("z", 30, degrees=True).as_quat()
@@ -312,7 +312,7 @@ def test_people_and_join_goals_go_into_the_base_frame_by_the_frames_tf_pose():
     assert math.cos(2 * math.atan2(g.orientation.z, g.orientation.w) - want) == pytest.approx(1.0, abs=1e-6)
     # A people frame the pose is not in: the floor model, as before.
     other = Converter(typestore(), people_frame=PeopleFrame("odom", 1.2, 0.0)).frame(fr, CAM, scene, STAMP)
-    from egodist.geometry import camera_to_floor
+    from egodist.camera.frames import camera_to_floor
 
     for p in by_topic(other)["/people"][0].people:
         c = in_camera[p.name]

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from egodist.camera import CameraModel
+from egodist.camera.frames import camera_to_floor
 from egodist.estimator import people_from_poses
-from egodist.geometry import camera_to_floor
 from egodist.results import ImageResult, PersonDistance
 from egodist.scene import build_scene, hall_zone
 from egodist.testing.people import skeleton_pose
@@ -262,7 +262,7 @@ def test_the_torso_is_back_projected_once_along_the_ray_the_estimator_measured()
     from dataclasses import replace
 
     from egodist.camera import Distortion
-    from egodist.distance.undistort import undistort_points
+    from egodist.camera.undistort import undistort_points
 
     lens = replace(CAM, distortion=Distortion("plumb_bob", (-0.2, 0.05, 0.001, -0.001, 0.0)))
     pose = skeleton_pose(CAM, 3.0, 1.2, math.pi, camera_height_m=1.2)

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from egodist.camera import CameraModel
+from egodist.camera.profiles import save_profile
 from egodist.cli.main import main
 from egodist.pose.base import KP
-from egodist.profile import save_profile
 from egodist.testing.people import skeleton_pose
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from egodist.camera import CameraModel
-from egodist.geometry import camera_to_floor, floor_to_camera
+from egodist.camera.frames import camera_to_floor, floor_to_camera
 from egodist.pose.base import KP
 from egodist.testing.people import make_skeleton, project, skeleton_pose
 

@@ -37,7 +37,7 @@ def test_run_scene_needs_intrinsics(tmp_path):
 
 def _profile_without_fx(tmp_path):
     from egodist.camera import CameraModel
-    from egodist.profile import save_profile
+    from egodist.camera.profiles import save_profile
 
     path = tmp_path / "nofx.json"
     save_profile(CameraModel(k=100.0, image_size=(640, 480)), path)

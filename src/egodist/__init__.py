@@ -9,11 +9,11 @@ Quick start::
 """
 
 from egodist.camera import Camera, CameraError, CameraModel, HfovCamera
+from egodist.camera.profiles import XTION_PRO, load_profile, resolve_camera, save_profile
 from egodist.distance.methods import Method
 from egodist.errors import EgodistError, OutputError
 from egodist.estimator import Estimator, estimate
 from egodist.pose.movenet import ModelError
-from egodist.profile import XTION_PRO, load_profile, resolve_camera, save_profile
 from egodist.results import ImageResult, PersonDistance
 from egodist.sources.base import SourceError
 from egodist.sources.images import ImageError

@@ -16,16 +16,17 @@ from pathlib import Path
 import numpy as np
 
 from egodist.camera import Alignment, Camera, CameraError, CameraModel
+from egodist.camera.exif import camera_from_exif
+from egodist.camera.extrinsics import camera_pitch_deg
+from egodist.camera.profiles import CameraSpec, no_camera_message, resolve_camera
+from egodist.camera.undistort import distort_points
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.measure import DEFAULT_MIN_SCORE
 from egodist.distance.methods import DEFAULT_METHOD, METHODS, Method, check_method
-from egodist.distance.undistort import distort_points, undistort_pose
 from egodist.errors import OutputError
-from egodist.exif import camera_from_exif
-from egodist.extrinsics import camera_pitch_deg
 from egodist.pose.base import Pose, PoseBackend
 from egodist.pose.openpose import OpenPoseError, read_openpose_json
-from egodist.profile import CameraSpec, no_camera_message, resolve_camera
+from egodist.pose.undistort import undistort_pose
 from egodist.results import ImageResult, PersonDistance
 from egodist.sources.images import ImageError, read_image, to_bgr8
 
@@ -58,7 +59,7 @@ def people_from_poses(
 ) -> list[PersonDistance]:
     """Distances for poses already found in an image of the camera's size.
 
-    With lens distortion on the camera the keypoints are undistorted first (egodist.distance.undistort):
+    With lens distortion on the camera the keypoints are undistorted first (egodist.camera.undistort):
     D_et, the cues, depth, range and bearing are measured on the undistorted points, while the record
     keeps the pose, box, ear and torso point in the captured image's pixels (for drawing)."""
     fn = METHODS[check_method(method)]
@@ -134,14 +135,14 @@ class Estimator:
             scaled to each image's resolution) or HfovCamera (a field of view: fx follows each
             image's width). ``camera_for(w, h)`` gives the CameraModel of one image size.
             None (the default): each image's own camera, from its EXIF focal length
-            (egodist.exif); an image without one (an array, a photo with no EXIF) raises
+            (egodist.camera.exif); an image without one (an array, a photo with no EXIF) raises
             CameraError. egodist never guesses a camera.
         backend: a PoseBackend; None = MoveNet with the bundled model, also run on tiles when
             the image is large (egodist.pose.tiles).
         method: ``"fused"`` (default: every body segment combined, see egodist.distance.fused), ``"paper"``
             (the ear-torso cue alone, Equation 1), ``"torso"`` (a 0.48 m shoulder-hip segment).
         min_score: keypoint confidence needed to use a point.
-        pitch_deg: the camera's pitch, degrees below the horizon (egodist.geometry's sign), given to
+        pitch_deg: the camera's pitch, degrees below the horizon (egodist.camera.frames's sign), given to
             every image's camera (over a profile's own); None (default): the camera's own, if any.
             The fused method then measures the body in a level view (egodist.distance.pitch).
     """
@@ -181,7 +182,7 @@ class Estimator:
         """The camera at this image size (CameraError when a profile cannot be scaled to it), by one
         precedence: the estimator's camera (the user's), else ``source_camera`` (the frame's own, a bag's
         or a ROS camera_info), else the EXIF camera of the image at ``path``, else CameraError. Its pitch:
-        egodist.extrinsics.camera_pitch_deg (the estimator's ``pitch_deg``, else ``source_pitch_deg``,
+        egodist.camera.extrinsics.camera_pitch_deg (the estimator's ``pitch_deg``, else ``source_pitch_deg``,
         the frame's from TF or a bag, else the camera's own)."""
         base = self.camera if self.camera is not None else source_camera
         if base is not None:
@@ -201,7 +202,7 @@ class Estimator:
         return self.camera_for(result.width, result.height, result.path)
 
     def _pitched(self, cam: CameraModel, source_pitch_deg: float | None = None) -> CameraModel:
-        """The camera with its pitch by the one precedence (egodist.extrinsics.camera_pitch_deg)."""
+        """The camera with its pitch by the one precedence (egodist.camera.extrinsics.camera_pitch_deg)."""
         pitch = camera_pitch_deg(self.pitch_deg, source_pitch_deg, cam.pitch_deg)
         return cam if cam.pitch_deg == pitch else replace(cam, pitch_deg=pitch)
 

@@ -14,7 +14,7 @@ import pytest
 from conftest import row
 from egodist.calibration import report as report_mod
 from egodist.camera import CameraModel
-from egodist.profile import load_profile, save_profile
+from egodist.camera.profiles import load_profile, save_profile
 from egodist.testing import samples as synthetic
 from fuzzkit import fingerprint, leftovers
 

@@ -132,7 +132,7 @@ def test_temporary_files_of_a_dead_run_are_cleaned_and_a_live_runs_are_not(cli, 
     live = out.parent / f".a.png.{os.getppid()}-abcd.tmp"  # our parent is alive
     dead.write_text("x")
     live.write_text("y")
-    from egodist.atomic import atomic_write_bytes
+    from egodist.safe_output import atomic_write_bytes
 
     atomic_write_bytes(out, b"new")
     assert out.read_bytes() == b"new" and not dead.exists() and live.exists()

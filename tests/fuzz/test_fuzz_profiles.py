@@ -9,7 +9,7 @@ import math
 import pytest
 
 from egodist.camera import CameraError
-from egodist.profile import load_profile
+from egodist.camera.profiles import load_profile
 
 GOOD = {"schema": "egodist.camera-profile/1", "k": 250.0, "a": 0.0, "b": 0.0, "image_size": [640, 480],
         "fx": 570.3, "fy": 570.3, "cx": 319.5, "cy": 239.5, "alignment": {"scale": 1.0, "offset": 0.0},

@@ -23,11 +23,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from egodist.atomic import atomic_open, csv_line, is_stream_target
 from egodist.batch.work import Done, identity
 from egodist.errors import OutputError
 from egodist.output.writers import CsvWriter, JsonlWriter, ResultFile, json_line
 from egodist.results import CSV_COLUMNS
+from egodist.safe_output import atomic_open, csv_line, is_stream_target
 
 BATCH_KEY = "_batch"
 

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from egodist.atomic import LineFile, check_output_dir, make_parent, new_temp, output_error, publish
 from egodist.batch.work import identity
 from egodist.errors import OutputError
 from egodist.output.writers import ResultFile
+from egodist.safe_output import LineFile, check_output_dir, make_parent, new_temp, output_error, publish
 
 PARTS_SUFFIX = ".d"
 

@@ -11,8 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from egodist.camera import Camera, CameraError
+from egodist.camera.extrinsics import scene_pitch_deg
 from egodist.distance.methods import Method
-from egodist.extrinsics import scene_pitch_deg
 from egodist.pose.base import PoseBackend
 from egodist.pose.spec import BackendSpec
 from egodist.results import ImageResult

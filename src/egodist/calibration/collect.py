@@ -24,9 +24,9 @@ import numpy as np
 
 from egodist.calibration.samples import COLUMNS, Sample, SampleWriter
 from egodist.distance.measure import DEFAULT_MIN_SCORE, measure_ear_torso
-from egodist.distance.undistort import undistort_pose
 from egodist.errors import OutputError
 from egodist.pose.base import KP, Pose
+from egodist.pose.undistort import undistort_pose
 from egodist.sources.base import SourceError
 from egodist.sources.rgbd.depth import depth_at
 from egodist.sources.rgbd.frames import FrameError, RGBDFrame, Skip

@@ -24,8 +24,8 @@ import numpy as np
 from egodist.calibration.refusal import Refused
 from egodist.calibration.samples import DEPTH_COLUMNS, SampleSet, SkipReport
 from egodist.camera import CameraModel
+from egodist.camera.profiles import resolve_camera
 from egodist.output.writers import finite_or_none
-from egodist.profile import resolve_camera
 
 FORMS = {"paper": ("k",), "full": ("a", "b", "k")}
 LOSSES = ("linear", "soft_l1", "huber")

@@ -34,13 +34,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from egodist.atomic import atomic_write_bytes, atomic_write_text, check_output, output_error
 from egodist.calibration.align import AlignmentFit, fit_alignment
 from egodist.calibration.analyze import Analysis, analyze, key_groups, table_rows
 from egodist.calibration.fit import FORMS, FitData, FitResult, TooFewSamples, fit_forms, format_p, prepare_for
 from egodist.calibration.refusal import Refused
 from egodist.calibration.samples import DEPTH_COLUMNS, SampleSet
 from egodist.errors import OutputError
+from egodist.safe_output import atomic_write_bytes, atomic_write_text, check_output, output_error
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

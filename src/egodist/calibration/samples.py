@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from egodist.atomic import LineFile, csv_line
+from egodist.safe_output import LineFile, csv_line
 
 COLUMNS = (
     "timestamp",

@@ -25,10 +25,10 @@ from egodist.camera import (
     Distortion,
     HfovCamera,
 )
-from egodist.extrinsics import DEFAULT_BASE_FRAME
+from egodist.camera.extrinsics import DEFAULT_BASE_FRAME
+from egodist.camera.profiles import load_profile, resolve_camera
 from egodist.pose.base import PoseBackend
 from egodist.pose.spec import BackendSpec, default_threads
-from egodist.profile import load_profile, resolve_camera
 
 
 def _num(v: float) -> str:
@@ -212,8 +212,8 @@ def camera_from_flags(args: argparse.Namespace) -> CameraModel | None:
 
 
 def intrinsics_from_path(path: str) -> CameraModel:
-    """A calibration file (``egodist.intrinsics.read_intrinsics``) or a ROS bag's CameraInfo."""
-    from egodist.intrinsics import read_intrinsics
+    """A calibration file (``egodist.camera.files.read_intrinsics``) or a ROS bag's CameraInfo."""
+    from egodist.camera.files import read_intrinsics
     from egodist.sources.rgbd.open import rgbd_kind
 
     if rgbd_kind(path) == "bag":

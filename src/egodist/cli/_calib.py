@@ -18,10 +18,10 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from egodist.atomic import atomic_write_text, check_output, check_output_dir
 from egodist.calibration.samples import DEPTH_COLUMNS, SamplesError, SampleSet, SkipReport, read_samples
 from egodist.errors import EXIT_SOME_FAILED, OutputError
 from egodist.output.writers import finite_or_none
+from egodist.safe_output import atomic_write_text, check_output, check_output_dir
 
 EXIT_REFUSED = EXIT_SOME_FAILED  # the data were worked on, but the result asked for cannot be trusted
 

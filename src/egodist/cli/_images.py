@@ -28,12 +28,12 @@ def process_images(args: argparse.Namespace, prog: str, *, scene: bool, plot_dir
 
     Every output is checked before the model loads (never an input, a link, a folder or a device);
     records are appended as each input finishes, so an interrupted run keeps them (``*.partial``)."""
-    from egodist.atomic import is_stream_target
     from egodist.batch.journal import BatchOutputs, settings_digest
     from egodist.batch.work import ImageJob, ImageSettings
     from egodist.distance.methods import METHODS
     from egodist.errors import EXIT_INTERRUPTED, EXIT_SOME_FAILED, EXIT_USAGE, EgodistError, OutputError
     from egodist.output.parquet import is_parquet, require_pyarrow
+    from egodist.safe_output import is_stream_target
     from egodist.sources.images import expand_paths, not_images
 
     err = lambda msg: print(f"egodist {prog}: {msg}", file=sys.stderr)  # noqa: E731
@@ -217,8 +217,8 @@ def _no_camera(jobs) -> str | None:
     """With no camera given: why not every input has its own (EXIF) camera, naming the images
     without one, or None when they all have one. Only EXIF headers are read. Files Pillow cannot
     open are left to the loop, which names them with the reason they cannot be read."""
-    from egodist.exif import ExifUnreadable, camera_from_tags, exif_tags
-    from egodist.profile import NO_CAMERA_HINT
+    from egodist.camera.exif import ExifUnreadable, camera_from_tags, exif_tags
+    from egodist.camera.profiles import NO_CAMERA_HINT
 
     if any(image is None for image, _ in jobs):
         return f"no camera: keypoint files without images have no EXIF to take one from; {NO_CAMERA_HINT}"
@@ -241,9 +241,9 @@ def _no_camera(jobs) -> str | None:
 
 def _check_outputs(args, jobs, stems, plot_dir, csv_path) -> None:
     """OutputError for any output that would overwrite an input, write through a link, or replace
-    something that is not a regular file (see egodist.atomic)."""
-    from egodist.atomic import check_output, check_output_dir, is_stream_target
+    something that is not a regular file (see egodist.safe_output)."""
     from egodist.errors import OutputError
+    from egodist.safe_output import check_output, check_output_dir, is_stream_target
 
     inputs = [p for job in jobs for p in job if p is not None]
     if (args.out or "-") == "-" and csv_path == "-":  # JSON Lines go to stdout when no --out is given

@@ -30,11 +30,11 @@ def _record_settings(args: argparse.Namespace) -> dict:
 
 def run_batch(args: argparse.Namespace, worker: type) -> int:
     """The batch; ``worker(base_args, backend=None)`` runs one source (``cli.run.SourceWorker``)."""
-    from egodist.atomic import check_output, is_stream_target
     from egodist.batch.journal import settings_digest
     from egodist.batch.sources import SourceBatch, SourceDone
     from egodist.pose.movenet import ModelError
     from egodist.pose.spec import cores, default_threads
+    from egodist.safe_output import check_output, is_stream_target
 
     sources = [str(s) for s in args.source]
     one_only = [f for f, v in (("--video-out", args.video_out), ("--bag-out", args.bag_out), ("--show", args.show))

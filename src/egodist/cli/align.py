@@ -10,11 +10,11 @@ import os
 from egodist.calibration.align import AGAINST, METHODS, aligned_profile, fit_alignment, measured_distances, shortfall
 from egodist.calibration.refusal import Refused
 from egodist.camera import Alignment, CameraError, CameraModel
+from egodist.camera.profiles import load_profile as read_profile
+from egodist.camera.profiles import save_profile
 from egodist.cli import _calib
 from egodist.errors import EXIT_OK, EXIT_USAGE
 from egodist.output.writers import finite_or_none
-from egodist.profile import load_profile as read_profile
-from egodist.profile import save_profile
 
 EPILOG = """examples:
   egodist align cam.json lab.csv

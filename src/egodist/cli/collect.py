@@ -167,12 +167,12 @@ def _report_camera(args: argparse.Namespace, source, camera_file) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from egodist.atomic import check_output, check_output_dir
     from egodist.calibration.collect import CollectOptions, CollectStats, collect, existing_rows
     from egodist.camera import CameraError
     from egodist.cli._args import intrinsics_from_path
     from egodist.errors import EXIT_INTERRUPTED, EXIT_SOME_FAILED, EXIT_USAGE, OutputError
     from egodist.pose.movenet import ModelError
+    from egodist.safe_output import check_output, check_output_dir
     from egodist.sources.base import SourceError
     from egodist.sources.rgbd.devices import parse_size
     from egodist.sources.rgbd.open import open_rgbd

@@ -17,10 +17,10 @@ from egodist.calibration.fit import (
     profile_from_fit,
 )
 from egodist.camera import DISTORTION_ALIASES, DISTORTION_MODELS, CameraError, CameraModel
+from egodist.camera.profiles import BUILTIN_CAMERAS, save_profile
 from egodist.cli import _calib
 from egodist.cli._args import camera_from_flags, dist_values, k_values
 from egodist.errors import EXIT_OK, EXIT_USAGE
-from egodist.profile import BUILTIN_CAMERAS, save_profile
 
 EPILOG = """examples:
   egodist fit corridor.csv --out xtion.json

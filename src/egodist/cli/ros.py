@@ -8,6 +8,7 @@ import sys
 import threading
 
 from egodist.camera import CameraError
+from egodist.camera.extrinsics import scene_pitch_deg
 from egodist.cli import _args
 from egodist.cli._args import (
     CAMERA_FLAGS,
@@ -18,7 +19,6 @@ from egodist.cli._args import (
     camera_from_args,
     check_scene_arguments,
 )
-from egodist.extrinsics import scene_pitch_deg
 
 EXAMPLES = """examples:
   egodist ros --image-topic /camera/color/image_raw --camera-info-topic /camera/color/camera_info

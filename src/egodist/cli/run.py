@@ -9,6 +9,7 @@ import sys
 import threading
 
 from egodist.camera import CameraError
+from egodist.camera.extrinsics import scene_pitch_deg
 from egodist.cli import _args
 from egodist.cli._args import (
     add_camera_arguments,
@@ -20,7 +21,6 @@ from egodist.cli._args import (
     make_backend,
 )
 from egodist.errors import EXIT_SOME_FAILED, OutputError
-from egodist.extrinsics import scene_pitch_deg
 
 EXAMPLES = """examples:
   egodist run walk.mp4 --hfov 60 --out walk.jsonl --video-out walk_annotated.mp4
@@ -246,7 +246,7 @@ def _open_source(args: argparse.Namespace):
 
 
 def _check_outputs(args: argparse.Namespace, inputs: list[str]) -> None:
-    from egodist.atomic import check_output
+    from egodist.safe_output import check_output
 
     if args.out and args.out != "-":
         check_output(args.out, "--out", inputs=inputs, stream_ok=True)
@@ -264,8 +264,8 @@ def source_camera(source, spec: str) -> str:
     """With no camera flag: where this source's camera comes from ("bag:/camera/color/camera_info",
     "realsense:SERIAL", "exif"), or CameraError naming the source and the ways to give one. Known
     before the model loads, except a device's intrinsics (a RealSense), checked at its first frame."""
-    from egodist.exif import camera_from_exif
-    from egodist.profile import NO_CAMERA_HINT
+    from egodist.camera.exif import camera_from_exif
+    from egodist.camera.profiles import NO_CAMERA_HINT
 
     inner = getattr(source, "source", None)  # an RGB-D stream's recording or device
     named = getattr(inner, "intrinsics_origin", None)

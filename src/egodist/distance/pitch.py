@@ -14,7 +14,7 @@ camera's axis) of the torso point (OpenPose's Neck, else the shoulders' midpoint
 ``measure.torso_point`` gives and the benchmark's ground truth measures), z_t = Z / (cos theta -
 y_t sin theta), y_t its normalised image row. Pitch 0 changes nothing.
 
-Frames: optical x right, y down, z forward (OpenCV); pitch positive down (egodist.geometry, REP 103).
+Frames: optical x right, y down, z forward (OpenCV); pitch positive down (egodist.camera.frames, REP 103).
 """
 
 from __future__ import annotations

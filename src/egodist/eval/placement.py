@@ -64,7 +64,7 @@ def keypoint_offsets(xy: np.ndarray, joints: np.ndarray, fx: float, fy: float, c
 def measure_placement(frames, backend, read_image) -> Placement:
     """A pose backend's placement on the Human3.6M frames (egodist.eval.read_h36m) that carry joints:
     the highest-scoring pose of each frame, its keypoints undistorted with the frame's lens."""
-    from egodist.distance.undistort import undistort_points
+    from egodist.camera.undistort import undistort_points
 
     names, rows = [], []
     for frame in frames:

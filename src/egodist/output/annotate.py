@@ -13,9 +13,9 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
-from egodist.atomic import atomic_write_bytes
 from egodist.pose.base import SKELETON
 from egodist.results import ImageResult, PersonDistance
+from egodist.safe_output import atomic_write_bytes
 
 PALETTE = [(255, 128, 0), (0, 200, 255), (80, 220, 60), (255, 0, 200), (0, 80, 255), (200, 200, 0)]
 

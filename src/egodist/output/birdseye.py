@@ -9,7 +9,7 @@ import io
 import math
 import os
 
-from egodist.atomic import atomic_write_bytes
+from egodist.safe_output import atomic_write_bytes
 from egodist.scene.build import Scene
 from egodist.scene.proxemics import ZONES
 

@@ -11,9 +11,9 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from egodist.atomic import new_temp, output_error, publish
 from egodist.errors import OutputError
 from egodist.results import CSV_COLUMNS
+from egodist.safe_output import new_temp, output_error, publish
 
 PARQUET_SUFFIXES = (".parquet", ".pq")
 INT_COLUMNS = frozenset({"person", "torso_column"})

@@ -15,10 +15,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from egodist.atomic import check_output, new_temp, output_error, publish
 from egodist.errors import OutputError
 from egodist.output.annotate import annotate
 from egodist.results import ImageResult
+from egodist.safe_output import check_output, new_temp, output_error, publish
 
 __all__ = ["VideoOut", "LiveWindow", "draw_frame", "display_available"]
 

@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from egodist.atomic import LineFile, check_output, csv_line, cut_torn_line, is_stream_target, output_error, publish
 from egodist.errors import OutputError
 from egodist.results import CSV_COLUMNS, ImageResult
+from egodist.safe_output import LineFile, check_output, csv_line, cut_torn_line, is_stream_target, output_error, publish
 
 PARTIAL_SUFFIX = ".partial"
 

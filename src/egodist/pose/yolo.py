@@ -56,8 +56,8 @@ def export_onnx(out: str | os.PathLike | None = None, *, imgsz: int = DEFAULT_IN
         from ultralytics import YOLO
     except ImportError:
         raise ModelError("exporting YOLO11n-pose needs Ultralytics: pip install 'egodist[yolo]'") from None
-    from egodist.atomic import check_output, make_parent, publish
     from egodist.errors import OutputError
+    from egodist.safe_output import check_output, make_parent, publish
 
     dest = Path(out) if out else default_onnx_path()
     try:  # never through a link, over a folder or a device

@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 
 from egodist.camera import CameraModel
-from egodist.distance.undistort import undistort_points
-from egodist.extrinsics import CameraPose
-from egodist.geometry import camera_to_floor, floor_to_camera
+from egodist.camera.extrinsics import CameraPose
+from egodist.camera.frames import camera_to_floor, floor_to_camera
+from egodist.camera.undistort import undistort_points
 from egodist.pose.base import Pose
 from egodist.results import PersonDistance
 

@@ -25,7 +25,14 @@ from typing import Any
 import numpy as np
 
 from egodist.camera import CameraError, Distortion
-from egodist.extrinsics import DEFAULT_BASE_FRAME, TF_MESSAGE, CameraPose, TransformError, TransformTree, camera_pose
+from egodist.camera.extrinsics import (
+    DEFAULT_BASE_FRAME,
+    TF_MESSAGE,
+    CameraPose,
+    TransformError,
+    TransformTree,
+    camera_pose,
+)
 from egodist.sources.base import Frame, Intrinsics
 
 REPORT_EVERY_S = 5.0
@@ -189,7 +196,7 @@ class RosNode:
         # camera_info: drivers publish it reliable or best effort; a best-effort reader matches both
         self.info_sub = participant.subscriber(config.camera_info_topic, "sensor_msgs/msg/CameraInfo",
                                                sensor_data_qos())
-        # TF: the camera's pitch and height on the robot at each image (egodist.extrinsics), unless --pitch
+        # TF: the camera's pitch and height on the robot at each image (egodist.camera.extrinsics), unless --pitch
         self.tf = TransformTree()
         self.tf_subs: list[tuple[Any, bool]] = []
         if config.base_frame and not config.pitch_given:

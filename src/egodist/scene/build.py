@@ -17,9 +17,9 @@ import numpy as np
 
 import egodist.scene.groups as G
 from egodist.camera import CameraModel
-from egodist.distance.undistort import undistort_pose
-from egodist.geometry import camera_to_floor
-from egodist.profile import CameraSpec, resolve_camera
+from egodist.camera.frames import camera_to_floor
+from egodist.camera.profiles import CameraSpec, resolve_camera
+from egodist.pose.undistort import undistort_pose
 from egodist.results import ImageResult, PersonDistance, rounded
 from egodist.scene.orientation import estimate_orientation
 from egodist.scene.proxemics import hall_zone, pairwise_distances

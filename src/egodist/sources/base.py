@@ -18,7 +18,7 @@ from egodist.camera import CameraModel, Distortion
 from egodist.errors import EgodistError
 
 if TYPE_CHECKING:
-    from egodist.extrinsics import CameraPose
+    from egodist.camera.extrinsics import CameraPose
 
 
 class SourceError(EgodistError, RuntimeError):
@@ -72,7 +72,7 @@ class Frame:
         no reading); None for colour-only sources and RGB-D recordings without depth.
     intrinsics: the colour camera's intrinsics at this image's size, when the source knows them.
     camera_pose: the camera's pitch, roll and height on the robot at this image, when the source
-        knows them (a ROS bag's or the ROS node's TF; egodist.extrinsics).
+        knows them (a ROS bag's or the ROS node's TF; egodist.camera.extrinsics).
     """
 
     index: int

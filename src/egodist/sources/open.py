@@ -7,7 +7,7 @@ import os
 import re
 from pathlib import Path
 
-from egodist.extrinsics import DEFAULT_BASE_FRAME
+from egodist.camera.extrinsics import DEFAULT_BASE_FRAME
 from egodist.sources.base import Source
 from egodist.sources.images import IMAGE_SUFFIXES
 from egodist.sources.rgbd.open import rgbd_kind

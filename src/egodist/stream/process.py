@@ -3,7 +3,7 @@
 ``Pipeline`` (``StreamProcessor`` is its old name) is what ``egodist run``, ``egodist ros`` and the
 benchmarks call per frame. It resolves the frame's camera and pitch once (the estimator's one
 precedence, egodist.estimator.Estimator.camera_for: the user's camera, else the source's for this
-frame, else EXIF, else refusal; the pitch by egodist.extrinsics.camera_pitch_deg), measures each person
+frame, else EXIF, else refusal; the pitch by egodist.camera.extrinsics.camera_pitch_deg), measures each person
 once (PersonDistance: undistorted keypoints, cues, distance, the torso's ray), tracks and smooths them,
 and with ``SceneSettings`` builds the frame's scene from the smoothed people. ``FrameResult`` carries all
 of it (``camera``, ``scene``); its ``record()`` writes it, and the outputs only translate it.
@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 
 from egodist.camera import CameraError, CameraModel
+from egodist.camera.extrinsics import scene_pitch_deg
 from egodist.estimator import Estimator
-from egodist.extrinsics import scene_pitch_deg
 from egodist.pose.base import Pose
 from egodist.results import ImageResult, PersonDistance, rounded
 from egodist.sources.base import Frame, Intrinsics
@@ -183,7 +183,7 @@ class Pipeline:
             self._source_camera = frame.intrinsics.to_camera(self.frames_origin)
             self._intrinsics = frame.intrinsics
         elif self.camera_from_frames and self._source_camera is None and self.estimator.camera is None:
-            from egodist.profile import NO_CAMERA_HINT
+            from egodist.camera.profiles import NO_CAMERA_HINT
 
             raise CameraError(f"{frame.name}: no camera: the source gave no intrinsics with this frame, and egodist "
                               f"does not guess one; {NO_CAMERA_HINT}")

@@ -6,7 +6,7 @@ and projected through a pinhole camera into ``Pose`` objects.
 
 Frames: the floor frame is ROS REP 103 (x forward from the robot, y left, z up, origin on the
 floor below the camera); yaw is the facing direction on the floor, 0 along +x, counter-clockwise
-(so yaw = pi faces a robot standing at the origin looking along +x). See egodist.geometry.
+(so yaw = pi faces a robot standing at the origin looking along +x). See egodist.camera.frames.
 
 Proportions (for height 1.75 m, all scaled by height / 1.75): shoulders at 0.818 H and 0.38 m
 apart, ears 0.18 m above the shoulders and 0.15 m apart, eyes 0.03 m above the ears and 0.08 m
@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from egodist.camera import CameraModel
-from egodist.geometry import floor_to_camera
+from egodist.camera.frames import floor_to_camera
 from egodist.pose.base import COCO17, KP, Pose, box_from_keypoints
 
 REFERENCE_HEIGHT_M = 1.75

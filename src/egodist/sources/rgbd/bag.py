@@ -19,7 +19,14 @@ import cv2
 import numpy as np
 
 from egodist.camera import CameraError, Distortion
-from egodist.extrinsics import DEFAULT_BASE_FRAME, TF_MESSAGE, CameraPose, TransformError, TransformTree, camera_pose
+from egodist.camera.extrinsics import (
+    DEFAULT_BASE_FRAME,
+    TF_MESSAGE,
+    CameraPose,
+    TransformError,
+    TransformTree,
+    camera_pose,
+)
 from egodist.sources.base import Intrinsics, SourceError
 from egodist.sources.images import _truncation, to_bgr8
 from egodist.sources.rgbd.depth import depth_from_raw

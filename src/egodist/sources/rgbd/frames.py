@@ -22,7 +22,7 @@ from egodist.errors import EgodistError
 from egodist.sources.base import Intrinsics, SourceError
 
 if TYPE_CHECKING:
-    from egodist.extrinsics import CameraPose
+    from egodist.camera.extrinsics import CameraPose
 
 
 class FrameError(EgodistError, ValueError):

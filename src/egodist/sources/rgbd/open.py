@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from egodist.extrinsics import DEFAULT_BASE_FRAME
+from egodist.camera.extrinsics import DEFAULT_BASE_FRAME
 from egodist.sources.base import SourceError
 
 DEVICES = "realsense[:SERIAL], openni2[:INDEX] (alias xtion)"

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-from egodist.extrinsics import DEFAULT_BASE_FRAME
+from egodist.camera.extrinsics import DEFAULT_BASE_FRAME
 from egodist.sources.base import Frame, Intrinsics
 from egodist.sources.rgbd.frames import FrameError, Skip
 from egodist.sources.rgbd.open import open_rgbd

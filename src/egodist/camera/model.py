@@ -10,7 +10,7 @@ With intrinsics and no data at all, a pinhole camera gives k = fx * L, with L th
 ear-to-torso length of an average adult (see ``EAR_TORSO_LENGTH_M``).
 
 Only the maths lives here; profile files, built-in cameras and ``resolve_camera`` are in
-``egodist.profile``.
+``egodist.camera.profiles``.
 """
 
 from __future__ import annotations
@@ -105,10 +105,10 @@ class CameraModel:
         origin: where this camera was taken from, as the outputs say it ("--fx", "exif",
             "camera_info:PATH", "bag:/topic", "profile:PATH", "builtin:xtion-pro", ...).
         focal_log_sd: how uncertain the focal length is, as a log-SD (0 = exact: a calibration, or
-            the number the user gave). EXIF sets it (egodist.exif). Every depth scales with the
+            the number the user gave). EXIF sets it (egodist.camera.exif). Every depth scales with the
             focal length, so it is systematic: the same in every frame and for every person.
         pitch_deg: how far the optical axis points below the horizon, degrees (down positive, as
-            egodist.geometry and ``--pitch`` have it), or None when unknown. When known, the fused
+            egodist.camera.frames and ``--pitch`` have it), or None when unknown. When known, the fused
             estimator measures the body in a level view (egodist.distance.pitch).
     """
 
