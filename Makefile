@@ -9,7 +9,7 @@ PHOTO  := examples/data/astronaut.jpg
 $(BIN)/egodist: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test,bags,track,ros,ray]'
+	$(BIN)/pip install --quiet -e '.[test,bags,track,ros,ray,web]'
 	touch $@
 
 run: $(BIN)/egodist

@@ -20,7 +20,8 @@ STAGES = [
     {"distance", "results"},  # keypoints -> cues -> depth; the typed results
     {"estimator"},  # the whole per-image path
     {"stream", "scene"},  # over time (tracking, smoothing); over people (positions, groups)
-    {"output", "calibration", "ros"},  # files, images, video, plots; samples -> fit -> profile; the ROS 2 adapter
+    {"output", "calibration", "ros", "web"},  # files, images, video, plots; samples -> fit -> profile; the ROS 2
+    # adapter; the live web view (reads records and outputs' drawings)
     {"batch"},  # whole corpora: per-input work, the resumable journal, worker pools, Ray
     {"eval", "testing"},  # dataset readers and metrics; synthetic people for tests and benchmarks
     {"cli", "__main__", "__init__"},  # the command line and the public API
@@ -90,6 +91,13 @@ def test_no_stage_imports_a_later_one():
 def test_nothing_outside_cli_imports_cli():
     assert [f"{m} -> {d}" for m, deps in graph().items() for d in deps
             if top(d) == "cli" and top(m) not in ("cli", "__main__")] == []
+
+
+def test_only_the_command_line_imports_the_web_view():
+    # The web view is one more output of a run: the pipeline, the distance model and the ROS node know
+    # nothing of it (the node takes it as a sink).
+    assert [f"{m} -> {d}" for m, deps in graph().items() for d in deps
+            if top(d) == "web" and top(m) not in ("web", "cli")] == []
 
 
 def test_no_import_cycles():

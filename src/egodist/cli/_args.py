@@ -312,6 +312,29 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
                         "scene at 0)")
 
 
+def web_address(text: str) -> tuple[str, int]:
+    """--web [HOST:]PORT -> (host, port); the host defaults to loopback."""
+    from egodist.web.address import parse_address
+
+    try:
+        return parse_address(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_web_argument(group) -> None:
+    """--web [HOST:]PORT: the live web view (docs/web.md)."""
+    from egodist.web.address import DEFAULT_HOST, DEFAULT_PORT
+
+    group.add_argument("--web", nargs="?", const=(DEFAULT_HOST, DEFAULT_PORT), type=web_address, default=None,
+                       metavar="[HOST:]PORT",
+                       help=f"serve a live web view (annotated video, bird's-eye view, people, run state; JSON at "
+                            f"/api/state and /api/stream) at http://HOST:PORT/; default {DEFAULT_HOST}:{DEFAULT_PORT} "
+                            "(this machine only; 0.0.0.0:PORT serves every network the machine is on; port 0: any "
+                            "free port, said on stderr); the scene is computed as with --scene; needs the 'web' "
+                            "extra (docs/web.md)")
+
+
 def add_tf_arguments(parser: argparse.ArgumentParser, what: str) -> None:
     """--base-frame: the robot frame in which TF places the camera (its pitch and height)."""
     parser.add_argument("--base-frame", default=DEFAULT_BASE_FRAME, metavar="FRAME",

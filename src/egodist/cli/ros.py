@@ -28,6 +28,8 @@ EXAMPLES = """examples:
       a camera without camera_info; /people and join goals on the floor below the camera
   egodist ros --image-topic /camera/image_raw/compressed --compressed --domain-id 7 --namespace front
       JPEG images (image_transport's compressed); topics under /front/humans/..., /front/egodist/...
+  egodist ros --image-topic /camera/color/image_raw --hfov 60 --web 0.0.0.0:8080
+      watch the node from a laptop or phone on the robot's network: http://ROBOT:8080/ (docs/web.md)
   egodist ros --params-file egodist.yaml
       parameters from a ROS 2 parameters file:  egodist: {ros__parameters: {image_topic: ..., hfov: 60}}
       (keys are the flag names with underscores; a flag on the command line wins)
@@ -79,6 +81,7 @@ def register(sub) -> argparse.ArgumentParser:
                    help="report the camera lost after S seconds without an image (default 2); the node waits on")
     r.add_argument("--max-frames", type=_args.FRAMES, metavar="N", help="stop after N processed images")
     r.add_argument("--quiet", action="store_true", help="no summary on stderr")
+    _args.add_web_argument(r)
     add_camera_arguments(p)
     add_pose_arguments(p)
     add_scene_arguments(p)
@@ -143,8 +146,7 @@ def apply_params_file(args: argparse.Namespace, parser: argparse.ArgumentParser)
 
 
 def run(args: argparse.Namespace) -> int:
-    from egodist.cli.run import _install_stop_handlers, _processor, _Refused
-    from egodist.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
+    from egodist.errors import EXIT_USAGE
 
     try:
         if args.params_file:
@@ -163,6 +165,25 @@ def run(args: argparse.Namespace) -> int:
     except CameraError as exc:
         _say(f"egodist ros: {exc}")
         return EXIT_USAGE
+    web_sock = None
+    if args.web:
+        from egodist.web.server import WebError, bind
+
+        try:  # before DDS and the model: a port in use costs nothing
+            web_sock = bind(*args.web)
+        except WebError as exc:
+            _say(f"egodist ros: {exc}")
+            return EXIT_USAGE
+    try:
+        return _run(args, camera, web_sock)
+    finally:
+        if web_sock is not None:
+            web_sock.close()
+
+
+def _run(args: argparse.Namespace, camera, web_sock) -> int:
+    from egodist.cli.run import _install_stop_handlers, _processor, _Refused
+    from egodist.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
     try:
         import cyclonedds  # noqa: F401
         import rosbags  # noqa: F401
@@ -197,12 +218,27 @@ def run(args: argparse.Namespace) -> int:
                         lost_after_s=args.lost_after, max_frames=args.max_frames, camera_height_m=args.camera_height,
                         pitch_deg=scene_pitch_deg(args.pitch), min_score=args.min_score,
                         pitch_given=args.pitch is not None, base_frame=args.base_frame or None)
+    web = server = None
+    sinks = []
+    if web_sock is not None:
+        from egodist.web.publisher import WebPublisher
+        from egodist.web.server import WebError, serve
+
+        web = WebPublisher("ros", args.image_topic)
+        try:
+            server = serve(web, web_sock)
+        except WebError as exc:
+            _say(f"egodist ros: {exc}")
+            return EXIT_USAGE
+        sinks.append(_web_sink(web, args.min_score))
     participant = Participant(domain, args.ros_distro)
     node = RosNode(participant, processor, converter, config, _say, camera_given=camera is not None,
-                   node_name=args.node_name)
+                   node_name=args.node_name, sinks=sinks)
     if not args.quiet:
         _say(f"egodist ros: node {args.node_name} on domain {domain}: {args.image_topic}"
              f"{' (compressed)' if args.compressed else ''} -> {node.topic('/humans/bodies/tracked')}, ...")
+    if server is not None:
+        _say(f"egodist ros: live view at {server.url}")
     stop = threading.Event()
     restore = _install_stop_handlers(stop)
     try:
@@ -213,8 +249,23 @@ def run(args: argparse.Namespace) -> int:
     finally:
         restore()
         node.graph.close()  # on every way out, the node leaves the ROS graph
+        if web is not None and server is not None:
+            web.close()
+            server.close()
     if not args.quiet:
         bad = ", ".join(f"{n} {k}" for k, n in sorted(node.report.counts.items()))
         _say(f"egodist ros: {stats.frames} images processed, {stats.dropped} dropped, {stats.people} person "
              f"detections" + (f"; skipped: {bad}" if bad else "") + (" (interrupted)" if stats.interrupted else ""))
     return EXIT_INTERRUPTED if stats.interrupted else EXIT_OK
+
+
+def _web_sink(web, min_score: float):
+    """The node's record, with its scene (the node always builds one; its people_json has none), to the
+    web view; the annotated frame drawn only when a browser shows it, as --video-out draws it."""
+    from egodist.output.video import draw_frame
+
+    def sink(fr, record: dict, scene) -> None:
+        rec = record if scene is None else {**record, "scene": scene.to_dict()}
+        web.publish(rec, lambda: draw_frame(fr, min_score), latency_s=fr.total_s)
+
+    return sink

@@ -7,6 +7,7 @@ import os
 import signal
 import sys
 import threading
+from typing import TYPE_CHECKING
 
 from egodist.camera import CameraError
 from egodist.cli import _args
@@ -22,6 +23,11 @@ from egodist.cli._args import (
 from egodist.errors import EXIT_SOME_FAILED, OutputError
 from egodist.extrinsics import scene_pitch_deg
 
+if TYPE_CHECKING:
+    from egodist.stream.runner import RunStats
+    from egodist.web.publisher import WebPublisher
+    from egodist.web.server import WebServer
+
 EXAMPLES = """examples:
   egodist run walk.mp4 --hfov 60 --out walk.jsonl --video-out walk_annotated.mp4
       every frame of a video file; JSON Lines log and annotated video
@@ -31,6 +37,9 @@ EXAMPLES = """examples:
       an image folder (sorted) as a 15 fps stream; unreadable images are skipped and reported
   egodist run 0 --hfov 70 --show
       the first camera, live window (q or Esc to quit; Ctrl-C also ends cleanly)
+  egodist run 0 --hfov 60 --web
+      the first camera, watched in a browser at http://127.0.0.1:8080/ (--web 0.0.0.0:8080: from
+      other machines too); docs/web.md
   egodist run rtsp://robot.local:8554/front --fx 525 --out live.jsonl --append
       a network stream, reopened with backoff when it drops; the log continues across runs
   egodist run day1/*.mp4 --hfov 60 --jobs 2 --out day1.jsonl
@@ -83,6 +92,7 @@ def register(sub) -> argparse.ArgumentParser:
     o.add_argument("--camera-frame", metavar="FRAME", default="camera_optical_frame",
                    help="with --bag-out: the camera's frame_id when the source has none (default: %(default)s)")
     o.add_argument("--show", action="store_true", help="live window (needs a display)")
+    _args.add_web_argument(o)
     o.add_argument("--quiet", action="store_true", help="no progress bar or summary on stderr")
     o.add_argument("--verbose", action="store_true", help="keep OpenCV's own log messages (hidden by default: "
                    "egodist reports source problems itself)")
@@ -119,6 +129,11 @@ def register(sub) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     if isinstance(args.source, list):
         if len(args.source) > 1 or args.jobs > 1 or args.ray or args.resume:
+            if getattr(args, "web", None):
+                from egodist.errors import EXIT_USAGE
+
+                return _fail("--web shows one SOURCE as it runs: not with several SOURCEs, --jobs, --ray or "
+                             "--resume", EXIT_USAGE)
             from egodist.cli._sources import run_batch
 
             return run_batch(args, SourceWorker)
@@ -129,8 +144,27 @@ def run(args: argparse.Namespace) -> int:
 def run_one(args: argparse.Namespace, backend=None) -> int:
     """One SOURCE (``backend``: a pose model already loaded, as a batch's worker keeps one)."""
     from egodist.errors import EXIT_USAGE
+
+    web_sock = None
+    if getattr(args, "web", None):
+        from egodist.web.server import WebError, bind
+
+        try:  # first of all: a port in use is refused before the model loads or any output is opened
+            web_sock = bind(*args.web)
+        except WebError as exc:
+            return _fail(exc, EXIT_USAGE)
+        args.scene = True  # the bird's-eye view is drawn from the record's scene
+    try:
+        return _run_one(args, backend, web_sock)
+    finally:
+        if web_sock is not None:
+            web_sock.close()
+
+
+def _run_one(args: argparse.Namespace, backend, web_sock) -> int:
+    from egodist.errors import EXIT_USAGE
     from egodist.sources.base import SourceError
-    from egodist.stream.runner import run_stream
+    from egodist.stream.runner import RunStats, run_stream
 
     if not args.verbose:
         _silence_opencv()
@@ -154,6 +188,15 @@ def run_one(args: argparse.Namespace, backend=None) -> int:
         _close(source)
         return _fail(exc, EXIT_USAGE)
 
+    live_stats = RunStats()  # filled by run_stream as it goes: the web view shows its latency
+    if web_sock is not None:
+        try:
+            outputs.serve_web(web_sock, source, live_stats)
+        except OutputError as exc:
+            outputs.close(ok=False)
+            _close(source)
+            return _fail(exc, EXIT_USAGE)
+        _say(f"egodist run: live view at {outputs.web_url}")
     progress = None if args.quiet else _Progress(source)
     report = progress.write if progress is not None else _say
     stop = threading.Event()
@@ -162,7 +205,7 @@ def run_one(args: argparse.Namespace, backend=None) -> int:
     status = None
     try:
         stats = run_stream(source, processor, [outputs.sink(processor.estimator)], stop=stop, queue_size=args.queue,
-                           report=report, max_frames=args.max_frames,
+                           report=report, max_frames=args.max_frames, stats=live_stats,
                            progress=progress.update if progress is not None else None)
     except OutputError as exc:
         status = _fail(exc, EXIT_SOME_FAILED)
@@ -306,10 +349,28 @@ def _processor(args: argparse.Namespace, source, camera, frames_origin: str | No
 
 
 class _Outputs:
-    """The run's sinks: the JSON Lines log, and the annotated video and live window when asked for."""
+    """The run's sinks: the JSON Lines log, and the annotated video, live window, bag and web view when
+    asked for."""
 
     def __init__(self, args: argparse.Namespace, log, video, window, bag=None):
         self.args, self.log, self.video, self.window, self.bag = args, log, video, window, bag
+        self.web: WebPublisher | None = None
+        self.web_server: WebServer | None = None
+        self.stats: RunStats | None = None
+        self.live = False
+
+    def serve_web(self, sock, source, stats) -> None:
+        """Start the web view on the socket bound at the start (OutputError when it cannot serve)."""
+        from egodist.web.publisher import WebPublisher
+        from egodist.web.server import WebError, serve
+
+        web = self.web = WebPublisher("run", str(getattr(source, "name", self.args.source)))
+        self.stats, self.live = stats, bool(getattr(source, "live", False))
+        try:
+            self.web_server = serve(web, sock)
+        except WebError as exc:
+            self.web = None
+            raise OutputError(str(exc)) from None
 
     @classmethod
     def open(cls, args: argparse.Namespace, source, inputs: list[str]) -> _Outputs:
@@ -353,19 +414,39 @@ class _Outputs:
             if self.bag is not None:
                 cam = estimator.camera_of(fr.result)
                 self.bag.write(fr, cam, scene, rec)
+            img = None
             if self.video is not None or self.window is not None:
                 img = draw_frame(fr, args.min_score)
                 if self.video is not None:
                     self.video.write(img)
-                if self.window is not None and not self.window.show(img):
-                    return False
+            if self.web is not None:
+                self.web.publish(rec, (lambda: img) if img is not None else (lambda: draw_frame(fr, args.min_score)),
+                                 latency_s=self._last_latency())
+            if self.window is not None and img is not None and not self.window.show(img):
+                return False
             return True
 
         return write
 
+    @property
+    def web_url(self) -> str | None:
+        return None if self.web_server is None else self.web_server.url
+
+    def _last_latency(self) -> float | None:
+        """The previous frame's, as the summary measures it: read -> written for a live source; for a file
+        (which waits in the queue by design) its processing time."""
+        if self.stats is None:
+            return None
+        values = self.stats.latency_s if self.live else self.stats.service_s
+        return values[-1] if values else None
+
     def close(self, *, ok: bool) -> bool:
         """Close every output (the video is published only when ``ok``); False when one failed (said on stderr)."""
         good = True
+        if self.web is not None:  # first: the browsers are told the run ended
+            self.web.close()
+            if self.web_server is not None:
+                self.web_server.close()
         if self.bag is not None:
             try:
                 self.bag.close()  # always, also on an interruption: the bag keeps every frame written

@@ -181,15 +181,19 @@ def sibling_camera_info(image_topic: str) -> str:
 
 class RosNode:
     """The node's loop over one participant. ``processor``: a StreamProcessor (its estimator's camera
-    None = from camera_info); ``converter``: a Converter; ``say``: where reports go."""
+    None = from camera_info); ``converter``: a Converter; ``say``: where reports go; ``sinks``: more
+    outputs, each called per processed image with (FrameResult, its JSON record, its Scene), as the
+    web view (``--web``) is."""
 
     def __init__(self, participant: Any, processor: Any, converter: Any, config: NodeConfig,
-                 say: Callable[[str], None], camera_given: bool, node_name: str = "egodist"):
+                 say: Callable[[str], None], camera_given: bool, node_name: str = "egodist",
+                 sinks: list[Callable[[Any, dict, Any], None]] | None = None):
         from egodist.ros.graph import GraphAnnouncer
         from egodist.ros.qos import sensor_data_qos, tf_qos, tf_static_qos
         from egodist.scene import SceneGroups
 
         self.participant, self.processor, self.converter, self.config = participant, processor, converter, config
+        self.sinks = list(sinks or [])
         self.groups = SceneGroups()  # the stream's groups: held over frames, stable group ids (docs/scene.md)
         self.say, self.report = say, Reporter(say)
         self.camera_given = camera_given
@@ -340,8 +344,11 @@ class RosNode:
         pitch = scene_pitch_deg(self.config.pitch_deg if self.config.pitch_given else None, cam)
         scene = fr.scene(cam, camera_height_m=self.config.camera_height_m, pitch_deg=pitch,
                          min_score=self.config.min_score, groups=self.groups)
-        for topic, msgtype, msg in self.converter.frame(fr, cam, scene, stamp):
+        record = fr.record()  # once, for /egodist/people_json and every sink
+        for topic, msgtype, msg in self.converter.frame(fr, cam, scene, stamp, record=record):
             self.publish(topic, msgtype, msg)
+        for sink in self.sinks:
+            sink(fr, record, scene)
         self._last_stamp = stamp
         self.stats.frames += 1
         self.stats.people += len(fr.result.people)

@@ -3,8 +3,9 @@
 The record is ``ImageResult.to_dict()`` (schema egodist.estimate/1, raw per-frame values untouched)
 plus: ``frame``, ``timestamp_s``, ``source_time_s`` (the source's own clock: media position, capture
 or file time in epoch seconds, message stamp), ``track_ids`` (per person, null when untracked), per person
-``track_id`` and ``smoothed`` {depth_m, depth_sd_m, interval68_m, interval95_m, rate_mps, updates,
-since_update_s}, ``sensor_depth_m`` {pixel, patch} (RGB-D sources with depth: the depth image at the torso point),
+``track_id``, ``smoothed`` {depth_m, depth_sd_m, interval68_m, interval95_m, rate_mps, updates,
+since_update_s} and ``tracked_s`` (seconds since the track id was first given), ``sensor_depth_m``
+{pixel, patch} (RGB-D sources with depth: the depth image at the torso point),
 ``lost_tracks`` (tracks not seen in this frame: predicted only, intervals
 widening), ``events`` (skipped frames, reconnects) and ``dropped`` (frames a live source dropped
 since the previous record because processing fell behind). See docs/stream.md.
@@ -39,6 +40,7 @@ class FrameResult:
     dropped: int = 0
     pose_s: float = 0.0
     total_s: float = 0.0
+    tracked_s: dict[int, float] = field(default_factory=dict)  # track id -> seconds since its first frame
 
     def record(self) -> dict:
         rec = self.result.to_dict()
@@ -50,6 +52,7 @@ class FrameResult:
         for pd, tid in zip(rec["people"], self.track_ids, strict=True):
             pd["track_id"] = tid
             pd["smoothed"] = self.smoothed[tid].to_dict() if tid is not None and tid in self.smoothed else None
+            pd["tracked_s"] = round(self.tracked_s[tid], 3) if tid is not None and tid in self.tracked_s else None
         depth = self.frame.depth_m
         if depth is not None:  # an RGB-D source: the sensor's reading at each torso point, beside the estimate
             for pd, p in zip(rec["people"], self.result.people, strict=True):
@@ -119,6 +122,7 @@ class StreamProcessor:
         self._source_camera: CameraModel | None = None
         self.frames_origin = frames_origin
         self._intrinsics: Intrinsics | None = None
+        self._first_seen: dict[int, float] = {}  # track id -> timestamp of its first frame, while the tracker keeps it
         if smoother is None and tracker is not None:
             from egodist.distance.methods import SYSTEMATIC_LOG_SD
 
@@ -164,13 +168,21 @@ class StreamProcessor:
                 continue
             observed[tid] = None if p.depth_m is None else \
                 Observation.of(p.depth_m, p.depth_sd_m, p.interval68_m, p.systematic_log_sd)
-        smoothed = self.smoother.step(frame.timestamp_s, observed, self.tracker.alive())
+        alive = self.tracker.alive()
+        smoothed = self.smoother.step(frame.timestamp_s, observed, alive)
         lost = sorted(t for t in smoothed if t not in observed)
-        return FrameResult(frame, result, ids, smoothed, lost)
+        t = frame.timestamp_s
+        for tid in ids:
+            if tid is not None:
+                self._first_seen.setdefault(tid, t)
+        for tid in [k for k in self._first_seen if k not in alive and k not in observed]:
+            del self._first_seen[tid]  # the tracker forgot it: memory stays flat on endless streams
+        tracked = {tid: t - self._first_seen[tid] for tid in ids if tid is not None}
+        return FrameResult(frame, result, ids, smoothed, lost, tracked_s=tracked)
 
     @property
     def state_size(self) -> dict[str, int]:
         """Sizes of everything that grows with the stream (for memory checks)."""
         return {"tracklets": self.tracker.size if self.tracker else 0,
-                "filters": len(self.smoother.filters) if self.smoother else 0}
+                "filters": len(self.smoother.filters) if self.smoother else 0, "first_seen": len(self._first_seen)}
 

@@ -48,14 +48,15 @@ Sink = Callable[[FrameResult], "bool | None"]  # returns False to stop the run
 
 def run_stream(source, processor: StreamProcessor, sinks: list[Sink], *, stop: threading.Event | None = None,
                queue_size: int = 2, report: Callable[[str], None] = print, max_frames: int | None = None,
-               progress=None) -> RunStats:
+               progress=None, stats: RunStats | None = None) -> RunStats:
     """Process ``source`` until it ends, ``stop`` is set, a sink returns False or max_frames.
+    ``stats``: the RunStats to fill (a caller that shows them while the run goes on), else a new one.
 
     Latency is measured from the moment the reader thread had the frame to the moment every sink
     returned. A source error (e.g. a stream that does not come back) ends the run with
     ``stats.error`` set; frames before it are all delivered."""
     stop = stop or threading.Event()
-    stats = RunStats()
+    stats = stats if stats is not None else RunStats()
     reader = FrameReader(source, maxsize=queue_size)
     last_dropped = 0
     t_start = time.perf_counter()
