@@ -263,6 +263,7 @@ class WebServer:
 
         resp = web.StreamResponse(headers={**HEADERS, "Content-Type": "text/event-stream",
                                            "X-Accel-Buffering": "no"})
+        resp.force_close()  # the stream's end is the connection's
         await resp.prepare(request)
         self.publisher.viewers(stream=1)
         sent_state = sent_run = -1
@@ -293,6 +294,7 @@ class WebServer:
 
         resp = web.StreamResponse(headers={**HEADERS,
                                            "Content-Type": f"multipart/x-mixed-replace; boundary={BOUNDARY}"})
+        resp.force_close()
         await resp.prepare(request)
         self.publisher.viewers(video=1)
         sent = -1
