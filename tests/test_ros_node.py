@@ -447,3 +447,46 @@ def test_the_camera_pitch_comes_from_the_robots_tf_static() -> None:
     assert abs(pitched - level) > 0.003  # the pitch matters for this photo
     zs = [d.detections[0].results[0].pose.pose.position.z for d in got["/egodist/detections"] if d.detections]
     assert zs and all(z == pytest.approx(pitched, abs=0.0015) for z in zs[1:])
+
+
+def test_the_web_view_shows_the_nodes_record_with_its_scene() -> None:
+    pytest.importorskip("aiohttp", reason="--web needs the 'web' extra")
+    import re
+    import threading
+    import urllib.request
+
+    domain = 1 + (os.getpid() + 211) % 200
+    proc = _node(domain, "--image-topic", "/camera/color/image_raw", "--hfov", "60", "--camera-height", "1.2",
+                 "--max-frames", "12", "--web", "127.0.0.1:0")
+    seen: list[dict] = []
+
+    def watch(_domain: int) -> None:
+        assert proc.stderr is not None
+        url = None
+        for line in proc.stderr:  # said before the node spins
+            m = re.search(r"live view at (http://\S+)", line)
+            if m:
+                url = m.group(1)
+                break
+        assert url, "no 'live view at' on stderr"
+
+        def poll() -> None:
+            while proc.poll() is None:
+                try:
+                    with urllib.request.urlopen(url + "api/state", timeout=2) as r:
+                        rec = json.loads(r.read())
+                except OSError:
+                    return
+                if rec and rec.get("scene") and rec["scene"]["people"]:
+                    seen.append(rec)
+                time.sleep(0.1)
+
+        threading.Thread(target=poll, daemon=True).start()
+
+    got, sent, err = _run_camera(domain, proc, False, [], image=_two_people, before=watch)
+    assert proc.returncode == 0, err
+    assert seen, "the web view never showed a record with a scene"
+    rec = seen[-1]
+    assert rec["image"] == "/camera/color/image_raw" and len(rec["people"]) == 2
+    assert {p["id"] for p in rec["scene"]["people"]} <= {t for t in rec["track_ids"] if t is not None} | \
+        {-1 - p["index"] for p in rec["people"]}

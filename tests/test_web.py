@@ -259,3 +259,28 @@ def test_ros_port_in_use_is_exit_2(capsys):
     finally:
         holder.close()
     assert f"egodist ros: --web 127.0.0.1:{port}: port {port} is already in use" in capsys.readouterr().err
+
+
+def test_a_frame_that_cannot_be_drawn_costs_that_frame_only(served):
+    pub, server = served
+    pub.max_video_fps = None
+    pub.viewers(video=1)
+
+    def bad():
+        raise ValueError("no image")
+
+    pub.publish(record(0), bad)
+    assert wait_for(lambda: pub.video_error == "ValueError: no image")
+    # the next frame the encoder takes is drawn as usual
+    assert wait_for(lambda: pub.publish(record(1), lambda: frame_image(1)) or pub.latest_jpeg()[1] is not None)
+    assert pub.latest_jpeg()[1].startswith(b"\xff\xd8")
+    pub.viewers(video=-1)
+
+
+def wait_for(fn, timeout=5.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if fn():
+            return True
+        time.sleep(0.01)
+    return False

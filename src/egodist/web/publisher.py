@@ -4,9 +4,11 @@ without ever making the pipeline wait.
 The run's sink calls :meth:`WebPublisher.publish` once per frame with the frame's JSON Lines record
 (the very dict the log writes) and a ``draw`` callable giving the annotated image (the drawing of
 ``--video-out``). ``publish`` only swaps references under a lock and, when someone listens, wakes
-the server. The annotated image is drawn only while a browser shows the video and the JPEG encoder
-is idle; it is encoded on the encoder's own thread. So a slow or paused browser costs frames, not a
-queue; with no browser connected a frame costs a lock and a few counters.
+the server. The annotated image is drawn and JPEG-encoded on the encoder's own thread, only while a
+browser shows the video, and only when the encoder has finished the last one. So a slow or paused
+browser costs frames, not a queue; with no browser connected a frame costs a lock and a few counters.
+(``draw`` runs after the sink has returned: the frame's result must not change after ``publish``,
+and in ``egodist run`` and ``egodist ros`` nothing changes it.)
 """
 
 from __future__ import annotations
@@ -24,6 +26,9 @@ import numpy as np
 MAX_SIDE = 960
 JPEG_QUALITY = 80
 FPS_WINDOW_S = 2.0  # the rates in the run state are over this window
+# The video to the browsers, at most (frames a second): smooth enough to watch, and drawing and encoding every
+# frame of a 30 fps run would cost the pipeline ~8% on two cores (benchmarks/web.py, docs/web.md).
+MAX_VIDEO_FPS = 15.0
 
 
 class WebPublisher:
@@ -32,11 +37,11 @@ class WebPublisher:
     Args:
         command: "run" or "ros" (shown on the page).
         source: what the frames come from (a file, camera, stream URL with its password masked, topic).
-        max_video_fps: draw and encode at most this many frames a second for the browsers (None: every
+        max_video_fps: draw and encode at most this many frames a second for the browsers (None or 0: every
             frame the encoder can take).
     """
 
-    def __init__(self, command: str, source: str, *, max_video_fps: float | None = None,
+    def __init__(self, command: str, source: str, *, max_video_fps: float | None = MAX_VIDEO_FPS,
                  jpeg_quality: int = JPEG_QUALITY, max_side: int = MAX_SIDE):
         self.command, self.source = command, source
         self.max_video_fps = max_video_fps
@@ -49,6 +54,7 @@ class WebPublisher:
         self.dropped = 0
         self.latency_s: float | None = None
         self.ended = False
+        self.video_error: str | None = None  # the last frame that could not be drawn, why (in the run state)
         self.video_viewers = 0  # set by the server (MJPEG clients)
         self.stream_listeners = 0  # set by the server (SSE clients)
         self.on_change: Callable[[], None] | None = None  # the server's thread-safe wake-up
@@ -62,7 +68,7 @@ class WebPublisher:
     def publish(self, record: dict[str, Any], draw: Callable[[], np.ndarray] | None = None,
                 latency_s: float | None = None) -> None:
         """One frame's record (not copied: nobody changes it after this), and ``draw`` for its annotated
-        image, called here only when a browser shows the video and the encoder is free."""
+        image, called on the encoder's thread only when a browser shows the video and the encoder is free."""
         now = time.monotonic()
         dropped = int(record.get("dropped") or 0)
         with self._lock:
@@ -76,7 +82,7 @@ class WebPublisher:
         if watched and draw is not None and self._video_due(now) and self._encoder.idle():
             self._last_draw = now
             self.frames_drawn += 1
-            self._encoder.submit(draw(), self.seq)
+            self._encoder.submit(draw, self.seq)
         if listened:
             self._wake()
 
@@ -132,7 +138,7 @@ class WebPublisher:
                 "cpu_percent": _r(100 * (cpu - cpu_last) / (now - t_last)) if now > t_last else None,
                 "cpu_cores": os.cpu_count(), "uptime_s": round(now - self._t0, 1),
                 "viewers": {"video": self.video_viewers, "stream": self.stream_listeners},
-                "video_frames": self.frames_drawn, "ended": self.ended,
+                "video_frames": self.frames_drawn, "video_error": self.video_error, "ended": self.ended,
             }
         return state
 
@@ -147,12 +153,12 @@ def _cpu_s() -> float:
 
 
 class _Encoder:
-    """One thread turning the newest annotated image into a JPEG; busy = the pipeline skips drawing."""
+    """One thread drawing the newest annotated image and turning it into a JPEG; busy = the frame is skipped."""
 
     def __init__(self, owner: WebPublisher, quality: int, max_side: int):
         self.owner, self.quality, self.max_side = owner, quality, max_side
         self._cv = threading.Condition()
-        self._job: tuple[np.ndarray, int] | None = None
+        self._job: tuple[Callable[[], np.ndarray], int] | None = None
         self._busy = False
         self._stop = False
         self._thread: threading.Thread | None = None
@@ -161,12 +167,12 @@ class _Encoder:
         with self._cv:
             return not self._busy and self._job is None
 
-    def submit(self, image: np.ndarray, seq: int) -> None:
+    def submit(self, draw: Callable[[], np.ndarray], seq: int) -> None:
         with self._cv:
             if self._thread is None:  # started at the first viewer: a run nobody watches has no such thread
                 self._thread = threading.Thread(target=self._run, name="egodist-web-jpeg", daemon=True)
                 self._thread.start()
-            self._job = (image, seq)
+            self._job = (draw, seq)
             self._cv.notify()
 
     def stop(self) -> None:
@@ -186,9 +192,10 @@ class _Encoder:
                 if self._stop:
                     return
                 assert self._job is not None
-                (image, seq), self._job = self._job, None
+                (draw, seq), self._job = self._job, None
                 self._busy = True
             try:
+                image = draw()
                 h, w = image.shape[:2]
                 if max(h, w) > self.max_side:
                     s = self.max_side / max(h, w)
@@ -196,6 +203,8 @@ class _Encoder:
                 ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.quality])
                 if ok:
                     self.owner._jpeg_ready(buf.tobytes(), seq)
+            except Exception as exc:  # noqa: BLE001 - a frame that cannot be drawn costs that frame, not the run
+                self.owner.video_error = f"{type(exc).__name__}: {exc}"
             finally:
                 with self._cv:
                     self._busy = False
