@@ -101,6 +101,12 @@ class WebRun:
     def wait(self, timeout: float = 300.0) -> int:
         return self.proc.wait(timeout)
 
+    def wait_cpu(self) -> tuple[int, float]:
+        """Wait for the end: (exit status, CPU seconds the run used: user + system, all its threads)."""
+        _, status, usage = os.wait4(self.proc.pid, 0)
+        self.proc.returncode = os.waitstatus_to_exitcode(status)
+        return self.proc.returncode, usage.ru_utime + usage.ru_stime
+
 
 def chrome(size=LAPTOP, mobile: bool = False):
     """A headless Chromium of the given window size (``mobile``: a phone's touch and device pixel ratio)."""

@@ -26,9 +26,10 @@ import numpy as np
 MAX_SIDE = 960
 JPEG_QUALITY = 80
 FPS_WINDOW_S = 2.0  # the rates in the run state are over this window
-# The video to the browsers, at most (frames a second): smooth enough to watch, and drawing and encoding every
-# frame of a 30 fps run would cost the pipeline ~8% on two cores (benchmarks/web.py, docs/web.md).
-MAX_VIDEO_FPS = 15.0
+# The video to the browsers, at most (frames a second): enough to watch people move; drawing (~2 ms, the
+# anti-aliased drawing of --video-out) and encoding every frame of a 30 fps run would cost ~6% of the
+# process's CPU on two cores (benchmarks/web.py, docs/web.md).
+MAX_VIDEO_FPS = 10.0
 
 
 class WebPublisher:
@@ -57,7 +58,8 @@ class WebPublisher:
         self.video_error: str | None = None  # the last frame that could not be drawn, why (in the run state)
         self.video_viewers = 0  # set by the server (MJPEG clients)
         self.stream_listeners = 0  # set by the server (SSE clients)
-        self.on_change: Callable[[], None] | None = None  # the server's thread-safe wake-up
+        # the server's thread-safe wake-up: "state" (a new record), "video" (a new JPEG) or "all"
+        self.on_change: Callable[[str], None] | None = None
         self._times: deque[tuple[float, int]] = deque(maxlen=4096)  # (monotonic time, dropped before it)
         self._last_draw = -1e9
         self._t0 = time.monotonic()
@@ -78,13 +80,13 @@ class WebPublisher:
             self.latency_s = latency_s
             self._times.append((now, dropped))
             watched = self.video_viewers > 0
-            listened = watched or self.stream_listeners > 0
+            listened = self.stream_listeners > 0
         if watched and draw is not None and self._video_due(now) and self._encoder.idle():
             self._last_draw = now
             self.frames_drawn += 1
             self._encoder.submit(draw, self.seq)
         if listened:
-            self._wake()
+            self._wake("state")
 
     def _video_due(self, now: float) -> bool:
         return not self.max_video_fps or now - self._last_draw >= 1.0 / self.max_video_fps
@@ -94,17 +96,17 @@ class WebPublisher:
         with self._lock:
             self.ended = True
         self._encoder.stop()
-        self._wake()
+        self._wake("all")
 
-    def _wake(self) -> None:
+    def _wake(self, what: str) -> None:
         cb = self.on_change
         if cb is not None:
-            cb()
+            cb(what)
 
     def _jpeg_ready(self, data: bytes, seq: int) -> None:
         with self._lock:
             self.jpeg, self.jpeg_seq = data, seq
-        self._wake()
+        self._wake("video")
 
     # -- the server's thread
     def latest(self) -> tuple[int, dict[str, Any] | None]:
@@ -122,9 +124,11 @@ class WebPublisher:
             self.stream_listeners += stream
 
     def run_state(self) -> dict[str, Any]:
-        """The run's state for the page (called about once a second: the CPU share is since the last call)."""
+        """The run's state for the page. Called on the server's thread about once a second: the CPU share
+        is since the last call, and the server's own CPU is that thread's."""
         now = time.monotonic()
         cpu = _cpu_s()
+        server_cpu = time.clock_gettime(time.CLOCK_THREAD_CPUTIME_ID)
         t_last, cpu_last = self._cpu_last
         self._cpu_last = (now, cpu)
         with self._lock:
@@ -139,6 +143,8 @@ class WebPublisher:
                 "cpu_cores": os.cpu_count(), "uptime_s": round(now - self._t0, 1),
                 "viewers": {"video": self.video_viewers, "stream": self.stream_listeners},
                 "video_frames": self.frames_drawn, "video_error": self.video_error, "ended": self.ended,
+                # what the view itself has cost (CPU s since the start): the server's thread, the video's
+                "web_cpu_s": {"server": round(server_cpu, 3), "video": round(self._encoder.cpu_s, 3)},
             }
         return state
 
@@ -162,6 +168,7 @@ class _Encoder:
         self._busy = False
         self._stop = False
         self._thread: threading.Thread | None = None
+        self.cpu_s = 0.0  # this thread's CPU time so far (drawing and encoding)
 
     def idle(self) -> bool:
         with self._cv:
@@ -206,5 +213,6 @@ class _Encoder:
             except Exception as exc:  # noqa: BLE001 - a frame that cannot be drawn costs that frame, not the run
                 self.owner.video_error = f"{type(exc).__name__}: {exc}"
             finally:
+                self.cpu_s = time.clock_gettime(time.CLOCK_THREAD_CPUTIME_ID)
                 with self._cv:
                     self._busy = False

@@ -26,6 +26,9 @@ from egodist.web.publisher import WebPublisher
 BOUNDARY = "egodistframe"
 WRITE_TIMEOUT_S = 10.0  # a browser that takes no bytes for this long is let go
 TICK_S = 1.0  # the run state's period
+# State events to one client, at most (a second): each is the newest record. A person reads a table no
+# faster, and at a camera's 30 fps each event costs the server's thread as much again (benchmarks/web.py).
+MAX_STATE_HZ = 15.0
 STATIC = {  # route -> (package file, content type): the page's every asset
     "/": ("index.html", "text/html; charset=utf-8"),
     "/app.js": ("app.js", "text/javascript; charset=utf-8"),
@@ -96,15 +99,16 @@ class WebServer:
         self.publisher, self.sock = publisher, sock
         self.host, self.port = sock.getsockname()[:2]
         self.loopback = is_loopback(self.host)
-        self.allowed_hosts = {f"{h}:{self.port}" for h in ("127.0.0.1", "localhost", "[::1]")} | \
-            {hostport(self.host, self.port)}
+        names = ("127.0.0.1", "localhost", "[::1]")
+        self.allowed_hosts = {f"{h}:{self.port}" for h in names} | {hostport(self.host, self.port)} | \
+            (set(names) if self.port == 80 else set())  # a browser leaves out port 80
         self.pages = {route: resources.files("egodist.web").joinpath("static", name).read_bytes()
                       for route, (name, _) in STATIC.items()}
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
         self._ready = threading.Event()
         self._error: BaseException | None = None
-        self._changed: asyncio.Future | None = None
+        self._changed: dict[str, asyncio.Future] = {}  # "state", "video": one future per generation
         self._run_json = b"null"
         self._run_seq = 0
         self._state_cache: tuple[int, bytes] = (0, b"null")
@@ -129,7 +133,7 @@ class WebServer:
         if loop is None or self._thread is None:
             self.sock.close()
             return
-        with contextlib.suppress(RuntimeError):  # the loop already gone
+        with contextlib.suppress(RuntimeError, TimeoutError):  # the loop already gone, or slow to stop: a daemon
             asyncio.run_coroutine_threadsafe(self._stop(), loop).result(timeout=5)
         self._thread.join(timeout=5)
 
@@ -138,7 +142,7 @@ class WebServer:
 
         loop = self._loop = asyncio.new_event_loop()
         asyncio.set_event_loop(loop)
-        self._changed = loop.create_future()
+        self._changed = {"state": loop.create_future(), "video": loop.create_future()}
         app = web.Application(middlewares=[self._make_guard()])
         for route in STATIC:
             app.router.add_get(route, self._static)
@@ -165,7 +169,7 @@ class WebServer:
             loop.close()
 
     async def _stop(self) -> None:
-        self._bump()  # the streams see publisher.ended and say "end"
+        self._bump("all")  # the streams see publisher.ended and say "end"
         await asyncio.sleep(0.05)
         self._ticker.cancel()
         await self._runner.cleanup()
@@ -173,21 +177,23 @@ class WebServer:
         self._loop.call_soon(self._loop.stop)
 
     # -- wake-ups: one future per generation; every waiting client wakes and takes the newest
-    def _wake_threadsafe(self) -> None:
+    def _wake_threadsafe(self, what: str) -> None:
         loop = self._loop
         if loop is not None and not loop.is_closed():
             with contextlib.suppress(RuntimeError):
-                loop.call_soon_threadsafe(self._bump)
+                loop.call_soon_threadsafe(self._bump, what)
 
-    def _bump(self) -> None:
-        fut, self._changed = self._changed, asyncio.get_running_loop().create_future()
-        if fut is not None and not fut.done():
-            fut.set_result(None)
+    def _bump(self, what: str) -> None:
+        """Wake every client waiting for ``what`` ("state", "video"; "all": both)."""
+        loop = asyncio.get_running_loop()
+        for kind in (("state", "video") if what == "all" else (what,)):
+            fut, self._changed[kind] = self._changed[kind], loop.create_future()
+            if not fut.done():
+                fut.set_result(None)
 
-    async def _changed_or(self, timeout: float) -> None:
-        assert self._changed is not None
+    async def _changed_or(self, what: str, timeout: float) -> None:
         with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(asyncio.shield(self._changed), timeout)
+            await asyncio.wait_for(asyncio.shield(self._changed[what]), timeout)
 
     def _tick_once(self) -> None:
         from egodist.output.writers import json_line
@@ -199,7 +205,7 @@ class WebServer:
         while True:
             await asyncio.sleep(TICK_S)
             self._tick_once()
-            self._bump()
+            self._bump("state")  # the SSE clients send the run state
 
     def _state_json(self) -> tuple[int, bytes]:
         """The newest record as JSON, serialised once however many clients ask."""
@@ -257,8 +263,9 @@ class WebServer:
         await asyncio.wait_for(resp.write(data), WRITE_TIMEOUT_S)
 
     async def _stream(self, request):
-        """Server-Sent Events: ``state`` (the newest record, as /api/state), ``run`` (as /api/run, each
-        second), ``end`` (the run is over). A client that is behind gets the newest, never a backlog."""
+        """Server-Sent Events: ``state`` (the newest record, as /api/state; at most MAX_STATE_HZ a second),
+        ``run`` (as /api/run, each second), ``end`` (the run is over). A client that is behind gets the
+        newest, never a backlog."""
         from aiohttp import web
 
         resp = web.StreamResponse(headers={**HEADERS, "Content-Type": "text/event-stream",
@@ -274,13 +281,14 @@ class WebServer:
                 if seq != sent_state and seq > 0:
                     await self._write(resp, b"event: state\ndata: " + body + b"\n\n")
                     sent_state = seq
+                    await asyncio.sleep(1.0 / MAX_STATE_HZ)  # then the newest again, whatever came meanwhile
                 if self._run_seq != sent_run:
                     await self._write(resp, b"event: run\ndata: " + self._run_json + b"\n\n")
                     sent_run = self._run_seq
                 if self.publisher.ended:
                     await self._write(resp, b"event: end\ndata: {}\n\n")
                     break
-                await self._changed_or(TICK_S)
+                await self._changed_or("state", TICK_S)
         except (ConnectionError, TimeoutError):
             pass  # gone, or stuck
         finally:
@@ -305,7 +313,7 @@ class WebServer:
                     head = f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n\r\n".encode()
                     await self._write(resp, head + jpeg + b"\r\n")
                     sent = seq
-                await self._changed_or(TICK_S)
+                await self._changed_or("video", TICK_S)
         except (ConnectionError, TimeoutError):
             pass
         finally:
