@@ -20,7 +20,7 @@ pytestmark = pytest.mark.skipif(_missing is not None, reason=f"no browser for th
 
 @pytest.fixture(scope="module")
 def video(tmp_path_factory):
-    return scene_video(tmp_path_factory.mktemp("web") / "two.mp4", n=900)
+    return scene_video(tmp_path_factory.mktemp("web") / "two.mp4", n=1500)  # ~40 s of run: the checks take ~15
 
 
 def logged(path) -> dict[int, dict]:

@@ -48,8 +48,8 @@ def scene_video(path: Path, n: int = 600, size=(640, 480), fps: float = 30.0) ->
     b = cv2.flip(a, 1)
     k = np.arange(n)
     sway = np.round(6 * np.sin(2 * np.pi * k / 90)).astype(int)
-    frames = [streamkit.compose(size, [(a, 0.42, 120 + s), (b, 0.42, 300 - s)]) for s in sway]
-    streamkit.write_video(path, frames, fps=fps)
+    canvas = {int(s): streamkit.compose(size, [(a, 0.42, 120 + s), (b, 0.42, 300 - s)]) for s in set(sway)}
+    streamkit.write_video(path, [canvas[int(s)] for s in sway], fps=fps)  # a dozen poses, composed once each
     return path
 
 
