@@ -5,6 +5,8 @@ window and a phone). What the page shows is checked against the run's own JSON L
 from __future__ import annotations
 
 import json
+import urllib.error
+import urllib.request
 
 import cv2
 import numpy as np
@@ -84,6 +86,15 @@ def test_the_live_page_in_two_browsers_shows_what_the_log_says(video, tmp_path):
         rec = check_against_log(page, log)
         assert page["status"] == "live" and page["camera"].startswith("--hfov 60")
         assert len(rec["scene"]["people"]) == 2
+
+        # The JSON API of the same run: /api/state is the log's line for its frame; other paths are 404.
+        with urllib.request.urlopen(run.url + "api/state", timeout=5) as r:
+            state = json.loads(r.read())
+        assert state == logged(log)[state["frame"]]
+        for path in ("etc/passwd", "../pyproject.toml", "api/state.json"):
+            with pytest.raises(urllib.error.HTTPError) as err:
+                urllib.request.urlopen(run.url + path, timeout=5)
+            assert err.value.code == 404
 
         # The video: a real picture, and a new one a moment later.
         first = video_png(laptop)
