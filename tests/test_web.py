@@ -284,3 +284,22 @@ def wait_for(fn, timeout=5.0):
             return True
         time.sleep(0.01)
     return False
+
+
+def test_the_video_is_drawn_at_most_max_video_fps_however_fast_the_frames_come():
+    pub = WebPublisher("run", "x", max_video_fps=10)
+    pub.viewers(video=1)
+    drawn = []
+
+    def draw():
+        drawn.append(1)
+        return frame_image(len(drawn))
+
+    t0 = time.monotonic()
+    n = 0
+    while time.monotonic() - t0 < 0.5:  # ~250 frames a second for half a second
+        pub.publish(record(n), draw)
+        n += 1
+        time.sleep(0.004)
+    pub.close()
+    assert n > 50 and 1 <= len(drawn) <= 6
