@@ -179,15 +179,19 @@ def sibling_camera_info(image_topic: str) -> str:
 
 
 class RosNode:
-    """The node's loop over one participant. ``processor``: a Pipeline with SceneSettings (its estimator's camera
-    None = from camera_info); ``converter``: a Converter; ``say``: where reports go."""
+    """The node's loop over one participant. ``processor``: a Pipeline with SceneSettings (its estimator's
+    camera None = from camera_info); ``converter``: a Converter; ``say``: where reports go; ``sinks``: more
+    outputs, each called per processed image with (FrameResult, its JSON record, its Scene), as the
+    web view (``--web``) is."""
 
     def __init__(self, participant: Any, processor: Any, converter: Any, config: NodeConfig,
-                 say: Callable[[str], None], camera_given: bool, node_name: str = "egodist"):
+                 say: Callable[[str], None], camera_given: bool, node_name: str = "egodist",
+                 sinks: list[Callable[[Any, dict, Any], None]] | None = None):
         from egodist.ros.graph import GraphAnnouncer
         from egodist.ros.qos import sensor_data_qos, tf_qos, tf_static_qos
 
         self.participant, self.processor, self.converter, self.config = participant, processor, converter, config
+        self.sinks = list(sinks or [])
         self.say, self.report = say, Reporter(say)
         self.camera_given = camera_given
         self.store = converter.typestore
@@ -332,8 +336,11 @@ class RosNode:
                       extra={"ros_header": stamp}, source_time_s=t_stamp if t_stamp > 0 else None,
                       intrinsics=None if self.camera_given else intr, camera_pose=pose)
         fr = self.processor.process(frame, dropped)  # the pipeline: camera, distances, tracks and scene
-        for topic, msgtype, msg in self.converter.frame(fr, fr.camera, fr.scene, stamp):
+        record = fr.record()  # once, for /egodist/people_json and every sink
+        for topic, msgtype, msg in self.converter.frame(fr, fr.camera, fr.scene, stamp, record=record):
             self.publish(topic, msgtype, msg)
+        for sink in self.sinks:
+            sink(fr, record, fr.scene)
         self._last_stamp = stamp
         self.stats.frames += 1
         self.stats.people += len(fr.result.people)
