@@ -170,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
         _say("egodist ros: needs Cyclone DDS and rosbags: pip install 'egodist[ros]'")
         return EXIT_USAGE
     from egodist.ros.convert import Converter, PeopleFrame
-    from egodist.ros.dds import Participant
+    from egodist.ros.dds import Participant, node_config
     from egodist.ros.node import NoCamera, NodeConfig, RosNode, sibling_camera_info
     from egodist.ros.types import typestore
 
@@ -197,7 +197,8 @@ def run(args: argparse.Namespace) -> int:
                         lost_after_s=args.lost_after, max_frames=args.max_frames, camera_height_m=args.camera_height,
                         pitch_deg=scene_pitch_deg(args.pitch), min_score=args.min_score,
                         pitch_given=args.pitch is not None, base_frame=args.base_frame or None)
-    participant = Participant(domain, args.ros_distro)
+    # CYCLONEDDS_URI as the user set it, after egodist's compatibility settings (Fast DDS 3 peers: ros/dds.py)
+    participant = Participant(domain, args.ros_distro, config=node_config(os.environ.get("CYCLONEDDS_URI")))
     node = RosNode(participant, processor, converter, config, _say, camera_given=camera is not None,
                    node_name=args.node_name)
     if not args.quiet:

@@ -44,8 +44,26 @@ def gid_bytes(guid: uuid.UUID, distro: str = "jazzy") -> bytes:
     return raw + bytes(GID_SIZES[check_distro(distro)] - len(raw))
 
 
+# Cyclone DDS matches a remote endpoint by its XTypes type information when it has some, asking the remote
+# for the TypeObjects of a type that differs from its own. Fast DDS 3 (ROS 2 Kilted's rmw_fastrtps_cpp; vendor
+# id 1.15, eProsima) sends type information, and Cyclone DDS rejects its TypeObjects as invalid: nothing but
+# the simplest types (std_msgs/String) would match, so a Kilted camera driver's images, egodist's outputs and
+# its ROS graph announcement would not cross. Ignoring that vendor's type information makes Cyclone DDS match
+# by type name, as ROS 2 does between vendors (rmw_cyclonedds_cpp's and Fast DDS 2's endpoints, Humble and
+# Jazzy, carry none). Found with the rclpy peer (tests/test_ros_rclpy.py).
+COMPATIBILITY = "<Compatibility><IgnoreTypeInformation>1.15</IgnoreTypeInformation></Compatibility>"
+
+
+def node_config(user: str | None = None) -> str:
+    """The Cyclone DDS configuration of ``egodist ros``: :data:`COMPATIBILITY`, then ``user`` (the
+    ``CYCLONEDDS_URI`` a user set: files or XML, comma-separated, as Cyclone DDS reads it; its settings win)."""
+    own = f'<CycloneDDS><Domain id="any">{COMPATIBILITY}</Domain></CycloneDDS>'
+    return own + ("," + user if user and user.strip() else "")
+
+
 def loopback_config(allow_multicast: bool = False) -> str:
-    """A Cyclone DDS configuration (the XML CYCLONEDDS_URI takes) that keeps DDS on 127.0.0.1."""
+    """A Cyclone DDS configuration (the XML CYCLONEDDS_URI takes) that keeps DDS on 127.0.0.1 (with
+    :data:`COMPATIBILITY`, so that Fast DDS 3 peers match)."""
     multicast = "true" if allow_multicast else "false"
     peers = "" if allow_multicast else '<Peers><Peer address="127.0.0.1"/></Peers>'
     return (
@@ -54,7 +72,7 @@ def loopback_config(allow_multicast: bool = False) -> str:
         f"<AllowMulticast>{multicast}</AllowMulticast></General>"
         "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
         f"<MaxAutoParticipantIndex>50</MaxAutoParticipantIndex>{peers}</Discovery>"
-        "</Domain></CycloneDDS>"
+        f"{COMPATIBILITY}</Domain></CycloneDDS>"
     )
 
 
