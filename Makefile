@@ -3,8 +3,13 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 PHOTO  := examples/data/astronaut.jpg
+# ROS 2's own client library (rclpy on Fast DDS) as the real peer of tests/test_ros_rclpy.py: one venv per
+# distro, apart from $(VENV) (the distros' wheels share names, and they re-exec Python to set LD_LIBRARY_PATH)
+RCLPY_DISTROS := jazzy kilted
+RCLPY_PKGS    := rclpy[fastrtps] sensor-msgs geometry-msgs visualization-msgs std-msgs
+RCLPY_VENVS   := $(foreach d,$(RCLPY_DISTROS),.venv-rclpy-$(d)/bin/rclpy-ok)
 
-.PHONY: run test bench clean
+.PHONY: run test bench clean rclpy
 
 $(BIN)/egodist: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -12,10 +17,20 @@ $(BIN)/egodist: pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test,bags,track,ros,ray]'
 	touch $@
 
+# the peer's venv for one distro: its packages and a check that rclpy imports there
+.venv-rclpy-%/bin/rclpy-ok:
+	$(PYTHON) -m venv .venv-rclpy-$*
+	.venv-rclpy-$*/bin/pip install --quiet --upgrade pip
+	.venv-rclpy-$*/bin/pip install --quiet $(foreach p,$(RCLPY_PKGS),'ros-$*-$(p)')
+	.venv-rclpy-$*/bin/python -c 'import rclpy, sensor_msgs.msg, geometry_msgs.msg, visualization_msgs.msg, std_msgs.msg'
+	touch $@
+
+rclpy: $(RCLPY_VENVS)
+
 run: $(BIN)/egodist
 	$(BIN)/egodist estimate $(PHOTO) --hfov 60 --out out/estimate.jsonl --csv out/estimate.csv --annotate out/annotated
 
-test: $(BIN)/egodist
+test: $(BIN)/egodist $(RCLPY_VENVS)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -q
@@ -24,4 +39,4 @@ bench: $(BIN)/egodist
 	$(BIN)/python benchmarks/speed.py
 
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) .venv-rclpy-* out
