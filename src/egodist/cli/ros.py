@@ -192,7 +192,7 @@ def _run(args: argparse.Namespace, camera, web_sock) -> int:
         _say("egodist ros: needs Cyclone DDS and rosbags: pip install 'egodist[ros]'")
         return EXIT_USAGE
     from egodist.ros.convert import Converter, PeopleFrame
-    from egodist.ros.dds import Participant
+    from egodist.ros.dds import Participant, node_config
     from egodist.ros.node import NoCamera, NodeConfig, RosNode, sibling_camera_info
     from egodist.ros.types import typestore
 
@@ -233,7 +233,8 @@ def _run(args: argparse.Namespace, camera, web_sock) -> int:
             _say(f"egodist ros: {exc}")
             return EXIT_USAGE
         sinks.append(_web_sink(web, args.min_score))
-    participant = Participant(domain, args.ros_distro)
+    # CYCLONEDDS_URI as the user set it, after egodist's compatibility settings (Fast DDS 3 peers: ros/dds.py)
+    participant = Participant(domain, args.ros_distro, config=node_config(os.environ.get("CYCLONEDDS_URI")))
     node = RosNode(participant, processor, converter, config, _say, camera_given=camera is not None,
                    node_name=args.node_name, sinks=sinks)
     if not args.quiet:
