@@ -226,9 +226,11 @@ def test_rclpy_camera_driver_and_consumer(rclpy_python, image_files, tmp_path: P
         assert np.min(np.abs(sent_s - p["source_time_s"])) <= 5.1e-5, p["source_time_s"]
     assert {round(_stamp_s(m["stamp"]), 4) for m in with_pose} <= {p["source_time_s"] for p in people}
 
-    # -- egodist's depths on this image equal `egodist estimate` on it with the same camera
-    with_people = [p for p in people if p["people"]]
-    assert len(with_people) >= 6
+    # -- egodist's depths on this image equal `egodist estimate` on it with the same camera, on the images
+    # the pose model ran on (a live node takes key frames when the model falls behind: the others carry
+    # the keypoints by optical flow, egodist.stream.keyframes)
+    with_people = [p for p in people if p["people"] and p.get("key_frame", True)]
+    assert len(with_people) >= 4
     for p in with_people:
         got = sorted(p["people"], key=lambda q: q["torso"][0])
         assert [q["depth_m"] for q in got] == pytest.approx([e["depth_m"] for e in estimated], abs=1.5e-3)
