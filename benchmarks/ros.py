@@ -59,7 +59,8 @@ def image() -> np.ndarray:
     return np.ascontiguousarray(canvas[:, :, ::-1])  # RGB
 
 
-def run_one(py: Path, npy: Path, rate: float, pin: str, seconds: float, warmup: float) -> dict:
+def run_one(py: Path, npy: Path, rate: float, pin: str, seconds: float, warmup: float,
+            node_args: tuple[str, ...] = ()) -> dict:
     from egodist.ros.dds import loopback_config
 
     domain = random.SystemRandom().randrange(1, 230)
@@ -71,7 +72,7 @@ def run_one(py: Path, npy: Path, rate: float, pin: str, seconds: float, warmup: 
     node_pin = ["taskset", "-c", pin] if pin != "both" else []
     peer_pin = ["taskset", "-c", "0"] if pin != "both" else []
     node = subprocess.Popen([*node_pin, sys.executable, "-m", "egodist", "ros", "--domain-id", str(domain),
-                             "--image-topic", "/camera/color/image_raw", "--camera-info-timeout", "120"],
+                             "--image-topic", "/camera/color/image_raw", "--camera-info-timeout", "120", *node_args],
                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "peer.json"
@@ -128,6 +129,9 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=20.0, help="measured window per run (default 20)")
     ap.add_argument("--warmup", type=float, default=5.0, help="seconds of images before the window (default 5)")
     ap.add_argument("--distro", default="jazzy", help="the driver's ROS 2 distro: .venv-rclpy-DISTRO (default jazzy)")
+    ap.add_argument("--node-args", default="", metavar="ARGS",
+                    help="more flags for egodist ros, e.g. '--cpu 0.5' or '--every-frame' (default: none; a live node "
+                         "takes key frames when the model falls behind)")
     args = ap.parse_args()
     py = Path(os.environ.get(f"EGODIST_RCLPY_{args.distro.upper()}")
               or ROOT / f".venv-rclpy-{args.distro}" / "bin" / "python")
@@ -141,12 +145,12 @@ def main() -> int:
         for pin in args.pin.split(","):
             for rate in (float(r) for r in args.rates.split(",")):
                 load = os.getloadavg()[0]
-                r = run_one(py, npy, rate, pin, args.seconds, args.warmup)
+                r = run_one(py, npy, rate, pin, args.seconds, args.warmup, tuple(args.node_args.split()))
                 r["load"] = load
                 rows.append(r)
                 print(json.dumps(r), file=sys.stderr, flush=True)
-    print(f"\nrclpy {args.distro} driver (Fast DDS) -> egodist ros (Cyclone DDS), 640x480 rgb8, one person, "
-          f"{args.seconds:g} s window after {args.warmup:g} s\n")
+    print(f"\nrclpy {args.distro} driver (Fast DDS) -> egodist ros {args.node_args or '(defaults)'} (Cyclone DDS), "
+          f"640x480 rgb8, one person, {args.seconds:g} s window after {args.warmup:g} s\n")
     print("| egodist on | camera | published | processed/s | dropped | node CPU per image | node CPU (of one core) "
           "| latency p50 | p95 | load avg before |")
     print("|---|---|---|---|---|---|---|---|---|---|")

@@ -168,6 +168,10 @@ class NodeStats:
     interrupted: bool = False
 
 
+# With key frames: at most this many images wait while the model runs on one (4 at 30 Hz: 130 ms).
+KEYFRAME_BACKLOG = 4
+
+
 class NoCamera(CameraError):
     """No camera flag and no usable camera_info within the timeout."""
 
@@ -192,6 +196,7 @@ class RosNode:
 
         self.participant, self.processor, self.converter, self.config = participant, processor, converter, config
         self.sinks = list(sinks or [])
+        self._backlog: list[Any] = []  # images waiting, with key frames (next_image)
         self.say, self.report = say, Reporter(say)
         self.camera_given = camera_given
         self.store = converter.typestore
@@ -296,8 +301,16 @@ class RosNode:
             time.sleep(0.02)
 
     def next_image(self) -> tuple[np.ndarray, tuple[int, int, str]] | None:
-        """The newest decodable image waiting (older ones counted as dropped), or None."""
+        """The newest decodable image waiting (older ones counted as dropped), or None. With key frames
+        (the pipeline's ``keyframes``) the oldest of the newest ``KEYFRAME_BACKLOG`` instead: the frames
+        that came while the model ran on a key frame are cheap (optical flow), so they wait, not drop."""
         raws = take_raw(self.image_sub)
+        if getattr(self.processor, "keyframes", None) is not None:
+            self._backlog.extend(raws)
+            over = max(len(self._backlog) - KEYFRAME_BACKLOG, 0)
+            self.stats.dropped += over
+            del self._backlog[:over]
+            raws, self._backlog = self._backlog[:1], self._backlog[1:]
         for i in range(len(raws) - 1, -1, -1):  # newest first; an undecodable newest falls back to the one before
             try:
                 msg = self.store.deserialize_cdr(raws[i], self.image_type)
