@@ -3,11 +3,12 @@
 import json
 import math
 
+import cv2
 import numpy as np
 import pytest
 
 import egodist
-from egodist.camera import CameraModel, HfovCamera
+from egodist.camera import Alignment, CameraModel, HfovCamera
 from egodist.camera.profiles import XTION_PRO
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.methods import METHODS
@@ -45,7 +46,6 @@ def test_every_method_returns_a_frozen_estimate():
 def test_alignment_is_applied_once_for_every_method():
     from dataclasses import replace
 
-    from egodist.camera import Alignment
 
     pose = skeleton_pose(CAM, x=4.0, y=0.3, yaw=math.pi)
     moved = replace(CAM, alignment=Alignment(1.5, 0.25))
@@ -121,3 +121,12 @@ def test_camera_of_a_result_is_its_own_else_the_estimators_at_its_size():
     assert other.image_size == (1280, 720) and other.pitch_deg == 5.0
     with pytest.raises(egodist.CameraError, match="c.jpg"):
         est.camera_of(ImageResult("c.jpg", None, None, []))
+
+
+def test_arrays_of_any_pixel_type(movenet, astronaut_bgr):
+    est = Estimator(HfovCamera(60), movenet)
+    ref = est.estimate(astronaut_bgr).people[0].depth_m
+    deep = est.estimate(astronaut_bgr.astype(np.uint16) * 257).people
+    assert deep and deep[0].depth_m == pytest.approx(ref, rel=0.02)
+    grey = cv2.cvtColor(astronaut_bgr, cv2.COLOR_BGR2GRAY)
+    assert est.estimate(grey).width == 512  # converted, not an IndexError

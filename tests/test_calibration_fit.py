@@ -1,5 +1,7 @@
 """Fit of Equation (1): recovers the physics, agrees with SciPy, refuses what cannot be trusted."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy import optimize, stats
@@ -7,7 +9,11 @@ from scipy import optimize, stats
 from conftest import row
 from egodist.calibration.fit import FitRefused, excluded_report, fit_equation1, prepare
 from egodist.calibration.samples import read_samples
+from egodist.camera import Alignment, CameraModel
+from egodist.estimator import people_from_poses
+from egodist.pose.openpose import poses_from_openpose
 from egodist.testing import samples as synthetic
+from test_openpose import openpose_person
 
 
 def arrays(samples, depth="depth_patch_m"):
@@ -176,3 +182,15 @@ def test_refuses_files_without_rows(write_csv):
         prepare(read_samples([write_csv("h.csv", [])]))
     with pytest.raises(FitRefused, match="no usable samples .no row has a valid depth_patch_m"):
         prepare(read_samples([write_csv("e.csv", [row(depth_patch_m="")])]))
+
+
+@pytest.mark.parametrize("method", ["paper", "fused", "torso"])
+def test_alignment_applies_to_every_method(method):
+    (pose,) = poses_from_openpose(openpose_person())
+    base = CameraModel.from_hfov(60, 640, 480)
+    al = dataclasses.replace(base, alignment=Alignment(0.9, 0.05))
+    (p0,) = people_from_poses([pose], base, method=method)
+    (p1,) = people_from_poses([pose], al, method=method)
+    assert p1.depth_m == pytest.approx(0.9 * p0.depth_m + 0.05)
+    assert p1.interval68_m[0] == pytest.approx(0.9 * p0.interval68_m[0] + 0.05)
+    assert p1.interval95_m[1] == pytest.approx(0.9 * p0.interval95_m[1] + 0.05)

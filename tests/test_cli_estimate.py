@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 from documented import astronaut_depth_m
+from egodist.cli.main import main
+from test_openpose import body25, openpose_person
 
 # 5%: the photo re-encoded (this JPEG vs the lossless PNGs) moves the model's keypoints by a pixel or
 # two: 0.75-0.77 m against the documented 0.74 m at this field of view.
@@ -100,8 +102,6 @@ def test_xtion_on_other_aspect_is_refused_by_name(inputs, egodist):
 
 
 def test_openpose_keypoints_cli(tmp_path, egodist):
-    from test_openpose import body25
-
     kp = tmp_path / "kp"
     kp.mkdir()
     (kp / "frame0001_keypoints.json").write_text(json.dumps({"people": [{"pose_keypoints_2d": body25()}]}))
@@ -181,3 +181,45 @@ def test_a_fitted_profile_drives_estimate(tmp_path, inputs, egodist):
     assert r.rc == 0, r.err
     (p,) = [p for p in json.loads(r.out)["people"] if p["depth_m"]]
     assert p["depth_m"] == pytest.approx(k / p["d_et_px"], rel=2e-3)
+
+
+def test_an_interrupted_run_leaves_the_previous_output_and_keeps_finished_records(tmp_path, monkeypatch, capsys):
+    from egodist.estimator import Estimator as est
+
+    kp = tmp_path / "kp"
+    kp.mkdir()
+    for n in "abc":
+        (kp / f"{n}_keypoints.json").write_text(json.dumps(openpose_person()))
+    out = tmp_path / "o.jsonl"
+    out.write_text("OLD\n")
+    real_one, calls = est._estimate_job, []
+
+    def interrupted(*a, **k):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real_one(*a, **k)
+
+    monkeypatch.setattr(est, "_estimate_job", interrupted)
+    assert main(["estimate", "--keypoints", str(kp), "--image-size", "640x480", "--hfov", "60", "--out", str(out),
+                 "--quiet"]) == 130
+    assert out.read_text() == "OLD\n"
+    assert [f.name for f in tmp_path.iterdir() if f.name.startswith(".o.jsonl")] == []
+    kept = [json.loads(line) for line in (tmp_path / "o.jsonl.partial").read_text().splitlines()]
+    assert [r["image"] for r in kept] == [str(kp / "a_keypoints.json")]  # the one finished before Ctrl-C
+    assert "o.jsonl.partial" in capsys.readouterr().err
+
+
+def test_same_names_in_subfolders_get_their_own_annotated_images(tmp_path, astronaut_bgr):
+    for sub, grey in (("s1", 50), ("s2", 200)):
+        (tmp_path / "frames" / sub).mkdir(parents=True)
+        img = astronaut_bgr.copy()
+        img[:20, :20] = grey
+        cv2.imwrite(str(tmp_path / "frames" / sub / "000.png"), img)
+    cv2.imwrite(str(tmp_path / "frames" / "000.jpg"), astronaut_bgr)
+    ann = tmp_path / "ann"
+    assert main(["estimate", str(tmp_path / "frames"), "--hfov", "50", "--annotate", str(ann), "--quiet",
+                 "--out", str(tmp_path / "o.jsonl")]) == 0
+    assert sorted(p.relative_to(ann).as_posix() for p in ann.rglob("*.png")) == ["000.png", "s1/000.png", "s2/000.png"]
+    assert cv2.imread(str(ann / "s1" / "000.png"))[5, 5, 0] == 50
+    assert cv2.imread(str(ann / "s2" / "000.png"))[5, 5, 0] == 200

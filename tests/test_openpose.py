@@ -6,6 +6,7 @@ from functools import partial
 import pytest
 
 from egodist.camera.profiles import XTION_PRO
+from egodist.cli.main import main
 from egodist.estimator import people_from_poses as _people_from_poses
 from egodist.pose.openpose import OpenPoseError, poses_from_openpose, read_openpose_json
 
@@ -77,3 +78,32 @@ def test_bad_openpose_files(tmp_path):
     bad.write_text(json.dumps({"animals": []}))
     with pytest.raises(OpenPoseError, match="no 'people'"):
         read_openpose_json(bad)
+
+
+def openpose_person():
+    flat = body25()
+    flat[9 * 3:9 * 3 + 3] = [300.0, 330.0, 0.8]  # right hip
+    flat[12 * 3:12 * 3 + 3] = [342.0, 330.0, 0.8]  # left hip
+    return {"people": [{"pose_keypoints_2d": flat}]}
+
+
+@pytest.mark.parametrize("doc, match", [
+    ({"people": [1]}, "person 0 is not a JSON object"),
+    ({"people": [{"pose_keypoints_2d": ["a"] * 75}]}, "not a list of numbers"),
+])
+def test_malformed_openpose_is_an_openpose_error(doc, match):
+    with pytest.raises(OpenPoseError, match=match):
+        poses_from_openpose(doc)
+
+
+def test_a_bad_openpose_file_does_not_stop_the_others(tmp_path):
+    kp = tmp_path / "kp"
+    kp.mkdir()
+    (kp / "a_keypoints.json").write_text(json.dumps(openpose_person()))
+    (kp / "b_keypoints.json").write_text('{"people": [1]}')
+    (kp / "c_keypoints.json").write_text(json.dumps(openpose_person()))
+    out = tmp_path / "o.jsonl"
+    assert main(["estimate", "--keypoints", str(kp), "--image-size", "640x480", "--hfov", "60", "--out", str(out),
+                 "--quiet"]) == 1
+    recs = [json.loads(line) for line in out.read_text().splitlines()]
+    assert [r["error"] is None for r in recs] == [True, False, True]

@@ -1,7 +1,10 @@
 """Stream outputs: the flushed JSON Lines log and the finalised mp4 (no model)."""
 
 import json
+import os
+import stat
 
+import cv2
 import numpy as np
 import pytest
 
@@ -51,3 +54,21 @@ def test_log_that_cannot_be_opened_names_the_file(tmp_path):
     d.mkdir()
     with pytest.raises(OutputError, match="a_dir: is a folder"):
         JsonlLog(d)
+
+
+def test_video_out_fits_frames_of_another_size(tmp_path):
+    from egodist.output.video import VideoOut
+
+    path = tmp_path / "v.mp4"
+    v = VideoOut(path, 10)
+    for shape in [(480, 640)] * 5 + [(240, 320)] * 5:
+        v.write(np.full((*shape, 3), 100, np.uint8))
+    v.close()
+    cap = cv2.VideoCapture(str(path))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    assert n == 10 == v.frames
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask

@@ -82,3 +82,24 @@ def test_plain_image_folder_is_not_rgbd(tmp_path, photo):
     (tmp_path / "a.png").write_bytes(photo["png"])
     assert rgbd_kind(str(tmp_path)) is None
     assert isinstance(open_source(str(tmp_path)), ImageFolder)
+
+
+def test_rgbd_sampling_restarts_after_a_gap():
+    from egodist.sources.rgbd.frames import FrameRef, RGBDFrame
+    from egodist.sources.rgbd.stream import RGBDStream
+
+    times = [i / 30 for i in range(60)] + [12 + i / 30 for i in range(60)]
+    img, depth = np.zeros((8, 8, 3), np.uint8), np.ones((8, 8), np.float32)
+
+    class Fake:
+        live, name, total = False, "fake", len(times)
+
+        def __iter__(self):
+            for t in times:
+                yield FrameRef(t, f"{t:.3f}", lambda t=t: RGBDFrame(t, f"{t:.3f}", img, depth))
+
+    stream = RGBDStream.__new__(RGBDStream)
+    stream.source, stream.live, stream.name = Fake(), False, "f"
+    stream.fps, stream.sample_fps, stream.total = 30.0, 1.0, None
+    kept = [round(f.timestamp_s, 2) for f in stream]
+    assert kept == [0.0, 1.0, 12.0, 13.0]

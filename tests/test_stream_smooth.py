@@ -1,10 +1,13 @@
 """The per-track Kalman smoother (pure math, no model)."""
 
+
 import math
 
 import numpy as np
 import pytest
 
+from egodist.camera import HfovCamera
+from egodist.estimator import Estimator
 from egodist.stream.smooth import DepthSmoother, Observation, kf_init, kf_predict, kf_update
 
 SYS = 0.10  # the detections' systematic log-SD in these tests
@@ -112,3 +115,13 @@ def test_detections_that_do_not_scatter_keep_their_interval_and_noisy_ones_narro
     half = {t: 0.5 * math.log(s.interval68_m[1] / s.interval68_m[0]) for t, s in out.items()}
     assert half[1] > 0.97 * math.hypot(SYS, 0.08)
     assert SYS <= half[2] < 0.5 * (SYS + math.hypot(SYS, 0.08))
+
+
+def test_the_smoother_keeps_each_methods_own_floor():
+    from egodist.distance.methods import SYSTEMATIC_LOG_SD
+    from egodist.stream.process import Pipeline
+
+    for method in ("paper", "fused"):
+        proc = Pipeline(Estimator(HfovCamera(60), object(), method=method), tracker=object())
+        assert proc.smoother.floor_log_sd == SYSTEMATIC_LOG_SD[method]
+    assert SYSTEMATIC_LOG_SD["fused"] < SYSTEMATIC_LOG_SD["paper"]
