@@ -27,9 +27,10 @@ def astronaut_bgr() -> np.ndarray:
 
 @pytest.fixture(scope="session")
 def movenet():
-    from egodist.pose.movenet import MoveNet
+    """The bundled MoveNet at its default input size: the process's shared one (egodist.pose.spec)."""
+    from egodist.pose.spec import shared_model
 
-    return MoveNet()
+    return shared_model()
 
 
 @pytest.fixture(scope="session")

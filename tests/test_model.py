@@ -115,3 +115,78 @@ def test_one_person_reported_twice_is_kept_once(movenet, astronaut_bgr):
     canvas[80:, 20:420] = small
     canvas[80:, 520:920] = small
     assert len(movenet(canvas)) == 2
+
+
+def _poses_key(poses):
+    return [(p.keypoints.tolist(), p.scores.tolist(), p.box, p.score) for p in poses]
+
+
+def test_estimators_share_one_loaded_model_and_give_what_a_model_of_their_own_gives(astronaut_bgr):
+    # One MoveNet per process for the same file, input size and threads (egodist.pose.spec.shared_model):
+    # the commands' backends and the default Estimator ask for it; the tiles around it are each one's own.
+    from egodist.pose.spec import BackendSpec, shared_model
+    from egodist.pose.tiles import Tiled
+
+    a, b = BackendSpec(tiles="auto").build(), BackendSpec(tiles="on", tile_px=256).build()
+    assert a is not b and a.backend is b.backend  # two Tiled, one model
+    assert BackendSpec(tiles="off").build() is a.backend
+    cam = CameraModel.from_hfov(50.0, 512, 512)
+    first, second = pipeline.Estimator(cam), pipeline.Estimator(cam)
+    assert first.backend is not second.backend
+    assert first.backend.backend is second.backend.backend is shared_model()
+    # The shared model, sized for other images in between (its input tensor resized each time), gives
+    # to the bit what a model loaded for this caller alone gives.
+    own = MoveNet()
+    wide = np.zeros((300, 900, 3), np.uint8)
+    wide[:, 200:500] = cv2.resize(astronaut_bgr, (300, 300))
+    want = [_poses_key(own(im)) for im in (astronaut_bgr, wide, astronaut_bgr)]
+    got = [_poses_key(shared_model()(im)) for im in (astronaut_bgr, wide, astronaut_bgr)]
+    assert got == want and want[0] == want[2] and want[0] != want[1]
+    one, two = first.estimate(astronaut_bgr).to_dict(), second.estimate(astronaut_bgr).to_dict()
+    alone = pipeline.Estimator(cam, Tiled(own, mode="auto")).estimate(astronaut_bgr).to_dict()
+    assert one == two == alone and one["people"]
+
+
+def test_another_model_file_input_size_or_thread_count_is_another_model(tmp_path):
+    from egodist.pose.spec import shared_model
+
+    default = shared_model()
+    assert shared_model("movenet", None, 384) is default  # 384: the default input size, named
+    other_size = shared_model(input_size=256)
+    assert other_size is not default and other_size.input_size == 256 and shared_model(input_size=256) is other_size
+    assert shared_model(threads=1) is not default
+    path = tmp_path / "movenet.tflite"
+    path.write_bytes(bundled_model_bytes())
+    own_file = shared_model(model=path)
+    assert own_file is not default and own_file.model_path == str(path)
+    assert shared_model(model=str(path)) is own_file  # the same file however it is named
+    path.write_bytes(bundled_model_bytes() + b"\0")  # the file replaced: loaded again
+    assert shared_model(model=path) is not own_file
+
+
+def test_a_model_that_cannot_load_is_not_kept(tmp_path):
+    from egodist.pose.spec import shared_model
+
+    path = tmp_path / "late.tflite"
+    with pytest.raises(ModelError, match="cannot read model"):
+        shared_model(model=path)
+    path.write_bytes(bundled_model_bytes())  # there now: loaded, not the failure again
+    assert shared_model(model=path).model_path == str(path)
+    with pytest.raises(ValueError, match="multiple of 32"):
+        shared_model(input_size=300)
+
+
+def test_threads_calling_the_shared_model_at_once_get_their_own_images_results(astronaut_bgr):
+    # A MoveNet call holds the model's lock (one LiteRT interpreter, one set of tensors): callers on
+    # several threads with images of different sizes get exactly what they get one at a time.
+    from concurrent.futures import ThreadPoolExecutor
+
+    from egodist.pose.spec import shared_model
+
+    model = shared_model()
+    images = [astronaut_bgr, cv2.resize(astronaut_bgr, (640, 480)), np.ascontiguousarray(astronaut_bgr[:, ::-1]),
+              cv2.resize(astronaut_bgr, (320, 320))] * 6
+    alone = [_poses_key(model(im)) for im in images]
+    with ThreadPoolExecutor(4) as pool:
+        together = list(pool.map(lambda im: _poses_key(model(im)), images))
+    assert together == alone

@@ -170,11 +170,12 @@ class Estimator:
     @property
     def backend(self) -> PoseBackend:
         if self._backend is None:
-            from egodist.pose.movenet import MoveNet
+            from egodist.pose.spec import shared_model
             from egodist.pose.tiles import Tiled
 
-            # Tiles only for large images (long side >= 3 model inputs): small far people.
-            self._backend = Tiled(MoveNet(), mode="auto")
+            # Tiles only for large images (long side >= 3 model inputs): small far people. The bundled
+            # MoveNet is loaded once per process (shared by every Estimator); the tiles are this one's.
+            self._backend = Tiled(shared_model(), mode="auto")
         return self._backend
 
     def camera_for(self, width: int, height: int, path: str | os.PathLike[str] | None = None, *,

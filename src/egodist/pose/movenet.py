@@ -111,6 +111,7 @@ class MoveNet:
             raise ModelError(f"not a MoveNet MultiPose model (output shape {tuple(out['shape'])}, expected (1, 6, 56))")
         self._in_index, self._in_dtype, self._out_index = inp["index"], inp["dtype"], out["index"]
         self._shape: tuple[int, int] | None = None
+        self._lock = threading.Lock()  # one interpreter, one set of tensors: one call at a time (shared models)
         self.input_size = input_size
         self.min_person_score = min_person_score
         self.model_path = None if model_path is None else str(model_path)
@@ -126,18 +127,19 @@ class MoveNet:
     def __call__(self, image_bgr: np.ndarray) -> list[Pose]:
         h, w = image_bgr.shape[:2]
         ih, iw, scale = self._input_shape(h, w)
-        if self._shape != (ih, iw):
-            self._interp.resize_tensor_input(self._in_index, [1, ih, iw, 3])
-            self._interp.allocate_tensors()  # silent: the INFO line came with the first allocation
-            self._shape = (ih, iw)
         # at least one pixel each way: a 1 x 20000 image scales its short side to 0.02 px
         rh, rw = max(1, min(ih, round(h * scale))), max(1, min(iw, round(w * scale)))
         resized = cv2.resize(image_bgr, (rw, rh), interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
         canvas = np.zeros((ih, iw, 3), np.uint8)  # pad right/bottom to the multiple of 32
         canvas[:rh, :rw] = resized[:, :, ::-1]  # BGR -> RGB
-        self._interp.set_tensor(self._in_index, canvas[None].astype(self._in_dtype))
-        self._interp.invoke()
-        raw = self._interp.get_tensor(self._out_index)[0]
+        with self._lock:
+            if self._shape != (ih, iw):
+                self._interp.resize_tensor_input(self._in_index, [1, ih, iw, 3])
+                self._interp.allocate_tensors()  # silent: the INFO line came with the first allocation
+                self._shape = (ih, iw)
+            self._interp.set_tensor(self._in_index, canvas[None].astype(self._in_dtype))
+            self._interp.invoke()
+            raw = self._interp.get_tensor(self._out_index)[0]  # a copy: the next call may run at once
         return decode_multipose(raw, ih * h / rh, iw * w / rw, (w, h), self.min_person_score)
 
 
