@@ -5,11 +5,13 @@ node's messages. Domain ids unique to the run; every wait bounded."""
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -21,6 +23,7 @@ pytest.importorskip("cyclonedds")
 
 import cv2  # noqa: E402
 
+from egodist.cli.main import main  # noqa: E402
 from egodist.ros.dds import Participant, loopback_config  # noqa: E402
 from egodist.ros.qos import sensor_data_qos  # noqa: E402
 from egodist.ros.types import typestore  # noqa: E402
@@ -117,10 +120,15 @@ def _jpeg(i: int, truncate: bool = False):
     return T["sensor_msgs/msg/CompressedImage"](header=_header(i), format="jpeg", data=data.copy())
 
 
+@functools.cache
 def _estimate_depth(*extra: str) -> float:
-    out = subprocess.run([sys.executable, "-m", "egodist", "estimate", str(PHOTO), "--fx", str(FX), *MODEL, *extra],
-                         env=_env(), capture_output=True, text=True, timeout=120, check=True).stdout
-    people = json.loads(out.splitlines()[0])["people"]
+    """``egodist estimate``'s depth of the photo with the node's model flags (run in this process, once
+    per set of flags: the same input gives the same record)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "estimate.jsonl"
+        assert main(["estimate", str(PHOTO), "--fx", str(FX), *MODEL, *extra, "--quiet", "--out", str(out)]) == 0
+        lines = out.read_text().splitlines()
+    people = json.loads(lines[0])["people"]
     assert len(people) == 1
     return float(people[0]["depth_m"])
 
@@ -133,6 +141,22 @@ class Consumer:
     def poll(self) -> None:
         for t, s in self.subs.items():
             self.got[t] += s.take(n=100)
+
+
+def _drain(consumer: Consumer, quiet_s: float = 0.5, most_s: float = 3.0) -> None:
+    """Take what is still on its way once the node has exited (its finish waits for the reliable readers'
+    acks, so it is here or nearly): until nothing new has come for ``quiet_s``, at most ``most_s``."""
+    end = time.monotonic() + most_s
+    count = -1
+    quiet_from = time.monotonic()
+    while time.monotonic() < end:
+        consumer.poll()
+        now = sum(len(v) for v in consumer.got.values())
+        if now != count:
+            count, quiet_from = now, time.monotonic()
+        elif time.monotonic() - quiet_from >= quiet_s:
+            return
+        time.sleep(0.05)
 
 
 def _run_camera(domain: int, proc: subprocess.Popen, compressed: bool, bad, stop_after: int | None = None,
@@ -175,10 +199,7 @@ def _run_camera(domain: int, proc: subprocess.Popen, compressed: bool, bad, stop
             while time.monotonic() < quiet_end and proc.poll() is None:
                 consumer.poll()
                 time.sleep(0.05)
-    end = time.monotonic() + 3
-    while time.monotonic() < end:  # the last messages (the node's finish) arrive after it exits
-        consumer.poll()
-        time.sleep(0.05)
+    _drain(consumer)
     try:
         _, err = proc.communicate(timeout=30)
     finally:
