@@ -169,6 +169,26 @@ def test_a_slow_consumer_of_a_live_source_drops_oldest_frames_with_bounded_laten
     assert max(waits) < 0.1  # at most ~2 frames of waiting, not a growing backlog
 
 
+def test_the_events_of_a_dropped_frame_arrive_with_a_later_one():
+    # A reconnect is said with the first frame after it: when that frame is dropped (the model is
+    # behind), the event must still reach the consumer, in order.
+    class Reconnecting(FakeCamera):
+        def __iter__(self):
+            for f in super().__iter__():
+                if f.index % 10 == 5:
+                    f.events = (f"reconnect {f.index}",)
+                yield f
+
+    reader = FrameReader(Reconnecting(60, fps=200), maxsize=2)
+    events = []
+    for f in reader:
+        events += f.events
+        time.sleep(0.02)  # 4x slower than the camera: most frames are dropped
+    reader.close()
+    assert reader.dropped > 20
+    assert events == [f"reconnect {i}" for i in range(5, 60, 10)]
+
+
 def test_a_file_source_is_never_dropped_and_source_errors_arrive_after_the_frames():
     class Failing:
         live = False

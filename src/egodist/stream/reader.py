@@ -1,8 +1,9 @@
 """A reader thread that decodes frames while the model runs.
 
 Live sources drop the oldest waiting frame when the consumer falls behind (bounded latency, drops
-counted); files block the reader instead (every frame processed). Errors raised by the source are
-handed to the consumer in order, after the frames read before them.
+counted; a dropped frame's events go on with the frame after it); files block the reader instead
+(every frame processed). Errors raised by the source are handed to the consumer in order, after the
+frames read before them.
 """
 
 from __future__ import annotations
@@ -45,8 +46,11 @@ class FrameReader:
             if self._stop and item is not _END:
                 return False
             if self.drop and item is not _END and len(self._q) >= self.maxsize:
-                self._q.popleft()
+                old, _ = self._q.popleft()
                 self.dropped += 1
+                if old.events:  # what happened before the dropped frame (a reconnect) is said with the next
+                    heir = (self._q[0] if self._q else item)[0]
+                    heir.events = (*old.events, *heir.events)
             self._q.append(item)
             self._cv.notify_all()
             return True
