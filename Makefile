@@ -30,10 +30,14 @@ rclpy: $(RCLPY_VENVS)
 run: $(BIN)/egodist
 	$(BIN)/egodist estimate $(PHOTO) --hfov 60 --out out/estimate.jsonl --csv out/estimate.csv --annotate out/annotated
 
+# The suite on TEST_WORKERS pytest-xdist workers; the tests that must share one process (tests/conftest.py
+# WORKER_GROUPS) are kept together. TEST_WORKERS=0: in this process, one test after another.
+TEST_WORKERS ?= 2
+
 test: $(BIN)/egodist $(RCLPY_VENVS)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 
 bench: $(BIN)/egodist
 	$(BIN)/python benchmarks/speed.py

@@ -62,3 +62,18 @@ def row(**over):
             "true_distance_m": ""}
     base.update({k: str(v) for k, v in over.items()})
     return base
+
+
+# In parallel (make test: pytest-xdist, -n 2 --dist loadgroup) each of these sets runs on one worker, one
+# test after another: the tests that join DDS domains (their domain ids come from the process id, so two
+# workers' could meet), and the batch tests (they share the session's image sets and serial runs, made
+# once, and Ray's local instance).
+WORKER_GROUPS = {"test_ros_node.py": "dds", "test_ros_wire.py": "dds", "test_ros_graph.py": "dds",
+                 "test_batch.py": "batch", "test_batch_ray.py": "batch"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        group = WORKER_GROUPS.get(item.path.name)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))

@@ -9,16 +9,16 @@ import pytest
 import batchkit as kit
 from fuzzkit import leftovers
 
-ray = pytest.importorskip("ray")
-pytest.importorskip("ray.data")
-
 # Ray Data's own DataContext warns about its deprecated settings when it is first read
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
 
 @pytest.fixture(scope="module", autouse=True)
 def local_ray():
-    """One local Ray instance for the module; the command finds it running and leaves it running."""
+    """One local Ray instance for the module; the command finds it running and leaves it running.
+    (Ray is imported here, not at collection: Ray Data takes a second to import.)"""
+    ray = pytest.importorskip("ray")
+    pytest.importorskip("ray.data")
     from egodist.batch.distributed import connect
 
     assert connect("local", num_cpus=2)
