@@ -30,14 +30,17 @@ rclpy: $(RCLPY_VENVS)
 run: $(BIN)/egodist
 	$(BIN)/egodist estimate $(PHOTO) --hfov 60 --out out/estimate.jsonl --csv out/estimate.csv --annotate out/annotated
 
-# The suite on TEST_WORKERS pytest-xdist workers; the tests that must share one process (tests/conftest.py
-# WORKER_GROUPS) are kept together. TEST_WORKERS=0: in this process, one test after another.
+# The suite on TEST_WORKERS pytest-xdist workers (0: one test after another in one process); the sets of
+# tests that must run on one worker are tests/conftest.py's WORKER_GROUPS. mypy runs beside the suite
+# (whose workers leave a core idle while they wait on the processes and DDS nodes they test); its report
+# follows the suite's, and either failing fails the target.
 TEST_WORKERS ?= 2
 
 test: $(BIN)/egodist $(RCLPY_VENVS)
 	$(BIN)/ruff check src tests benchmarks
-	$(BIN)/mypy
-	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
+	$(BIN)/mypy > $(VENV)/mypy.log 2>&1 & types=$$!; \
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup; tests=$$?; \
+	wait $$types; typed=$$?; cat $(VENV)/mypy.log; test $$typed -eq 0 && test $$tests -eq 0
 
 bench: $(BIN)/egodist
 	$(BIN)/python benchmarks/speed.py
