@@ -65,15 +65,14 @@ def row(**over):
 
 
 # In parallel (make test: pytest-xdist, -n 2 --dist loadgroup) each of these sets runs on one worker, one
-# test after another: the tests that join DDS domains (their domain ids come from the process id, so two
-# workers' could meet), and the batch tests (they share the session's image sets and serial runs, made
-# once, and Ray's local instance).
-WORKER_GROUPS = {"test_ros_node.py": "dds", "test_ros_wire.py": "dds", "test_ros_graph.py": "dds",
-                 "test_batch.py": "batch", "test_batch_ray.py": "batch"}
+# test after another: the ROS tests (those that join DDS domains take their domain ids from the process
+# id, so two workers' could meet), and the batch tests (they share the session's image sets and serial
+# runs, made once, and Ray's local instance). By file name prefix: a new ROS test joins its set.
+WORKER_GROUPS = {"test_ros_": "dds", "test_batch": "batch"}
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        group = WORKER_GROUPS.get(item.path.name)
-        if group is not None:
-            item.add_marker(pytest.mark.xdist_group(group))
+        for prefix, group in WORKER_GROUPS.items():
+            if item.path.name.startswith(prefix):
+                item.add_marker(pytest.mark.xdist_group(group))
