@@ -35,6 +35,10 @@ FRAME_ID = "camera_color_optical_frame"
 # At a 256 px model input MoveNet scores the astronaut 0.47 (0.27 at 384: below the tracker's 0.35 for
 # starting a track), so she gets a body id, a TF frame and a People entry; node and estimate use the same.
 MODEL = ("--input-size", "256")
+# The pose model on every image (a live node otherwise takes key frames when the model falls behind, as on
+# a loaded machine, and carries the keypoints between them by optical flow): for the tests that compare
+# each image's depth with `egodist estimate` on it.
+EVERY_FRAME = ("--every-frame",)
 T = typestore("jazzy").types
 OUT_TOPICS = {
     "/egodist/detections": "vision_msgs/msg/Detection3DArray",
@@ -233,7 +237,7 @@ def _check_messages(got, sent) -> None:
 def test_raw_images_bad_encoding_and_zero_k_are_skipped() -> None:
     domain = 1 + (os.getpid() + 31) % 200
     proc = _node(domain, "--image-topic", "/camera/color/image_raw", "--camera-info-topic",
-                 "/camera/color/camera_info", "--max-frames", "8", "--camera-info-timeout", "60")
+                 "/camera/color/camera_info", "--max-frames", "8", "--camera-info-timeout", "60", *EVERY_FRAME)
     bad = [("info", _camera_info(0.0)), ("info", _camera_info(FX)), ("image", _raw_image(0, encoding="yuv422"))]
     got, sent, err = _run_camera(domain, proc, False, bad)
     assert proc.returncode == 0, err
@@ -246,7 +250,7 @@ def test_raw_images_bad_encoding_and_zero_k_are_skipped() -> None:
 def test_compressed_images_truncated_jpeg_and_sigint() -> None:
     domain = 1 + (os.getpid() + 67) % 200
     proc = _node(domain, "--image-topic", "/camera/color/image_raw/compressed", "--compressed",
-                 "--camera-info-topic", "/camera/color/camera_info", "--camera-info-timeout", "60")
+                 "--camera-info-topic", "/camera/color/camera_info", "--camera-info-timeout", "60", *EVERY_FRAME)
     got, sent, err = _run_camera(domain, proc, True, [("info", _camera_info(FX)), ("image", _jpeg(0, truncate=True))],
                                  stop_after=6)
     assert proc.returncode == 130, err
@@ -460,7 +464,7 @@ def test_the_camera_pitch_comes_from_the_robots_tf_static() -> None:
         held.append(dds)  # the writer stays up (and its sample available) while the node runs
 
     proc = _node(domain, "--image-topic", "/camera/color/image_raw", "--max-frames", "6",
-                 "--camera-info-timeout", "60")
+                 "--camera-info-timeout", "60", *EVERY_FRAME)
     got, sent, err = _run_camera(domain, proc, False, [("info", _camera_info(FX))], before=publish_tf_static)
     assert proc.returncode == 0, err
     assert "camera pose from TF (tf:base_footprint->camera_color_optical_frame): pitch 15.0 deg, height 1.30 m" in err
