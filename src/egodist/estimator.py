@@ -195,7 +195,7 @@ class Estimator:
 
     def camera_of(self, result: ImageResult) -> CameraModel:
         """The camera ``result`` was measured with (``result.camera``), else this estimator's camera at its
-        size: the one place a writer of scenes, messages or bags gets an image's camera."""
+        size (a stream's frames carry theirs: stream.process.FrameResult.camera)."""
         if result.camera is not None:
             return result.camera
         if result.width is None or result.height is None:

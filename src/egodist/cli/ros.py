@@ -217,8 +217,7 @@ def _run(args: argparse.Namespace, camera, web_sock) -> int:
     converter = Converter(typestore(args.ros_distro), people_frame=people, camera_frame_id=args.camera_frame)
     config = NodeConfig(image_topic=args.image_topic, camera_info_topic=info_topic, compressed=args.compressed,
                         namespace=args.namespace, camera_info_timeout_s=args.camera_info_timeout,
-                        lost_after_s=args.lost_after, max_frames=args.max_frames, camera_height_m=args.camera_height,
-                        pitch_deg=scene_pitch_deg(args.pitch), min_score=args.min_score,
+                        lost_after_s=args.lost_after, max_frames=args.max_frames,
                         pitch_given=args.pitch is not None, base_frame=args.base_frame or None)
     web = server = None
     sinks = []

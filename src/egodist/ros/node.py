@@ -151,10 +151,7 @@ class NodeConfig:
     namespace: str = ""
     camera_info_timeout_s: float = 5.0
     lost_after_s: float = 2.0
-    max_frames: int | None = None
-    camera_height_m: float | None = None
-    pitch_deg: float = 0.0
-    min_score: float = 0.2
+    max_frames: int | None = None  # the scene's height, pitch and min score: the Pipeline's SceneSettings
     pitch_given: bool = False  # --pitch: else the camera's pitch (and height) from TF, in base_frame
     base_frame: str | None = DEFAULT_BASE_FRAME
 

@@ -195,29 +195,11 @@ class Pipeline:
             self._source_pitch = frame.camera_pose.pitch_deg  # the latest the source gave holds until the next
         h, w = img.shape[:2]
         kf, c0 = self.keyframes, time.process_time()
-        poses, key, why = None, None, None
-        if kf is not None:
-            kf.observe_frame(frame.timestamp_s)
-            gray = to_gray(img)
-            carried = None  # no flow while the model keeps up with every frame (the live default, mostly)
-            if kf.interval_s() > 0 and self._prev_gray is not None and self._prev_gray.shape == gray.shape:
-                carried = carry(self._prev_gray, gray, self._prev_poses, self.estimator.min_score)
-            key, why = kf.is_key(frame.timestamp_s, carried)
-            if not key and carried is not None:
-                poses = [c.pose for c in carried if c.kept > 0]
-            self._prev_gray = gray
-        if poses is None:
-            m0, c1 = time.perf_counter(), time.process_time()
-            poses = self.estimator.backend(img)
-            if kf is not None:
-                kf.timed_model(time.perf_counter() - m0, time.process_time() - c1)
-                kf.last_key_s = frame.timestamp_s
+        poses, key, why = self._poses(frame, img)
         t1 = time.perf_counter()
         result = self.estimator.estimate_poses(poses, w, h, frame.name, source_camera=self._source_camera,
                                                source_pitch_deg=self._source_pitch)
         result.backend = self.estimator.backend.name
-        if kf is not None:
-            self._prev_poses = poses
         fr = self.track(frame, result)
         fr.key_frame, fr.key_reason = key, why
         fr.camera = result.camera  # resolved once, by estimate_poses
@@ -231,6 +213,29 @@ class Pipeline:
         if kf is not None and not key:
             kf.timed_carry(time.process_time() - c0)
         return fr
+
+    def _poses(self, frame: Frame, img: np.ndarray) -> tuple[list[Pose], bool | None, str | None]:
+        """(poses, key frame?, why): the model's, or with key frames between them the last ones carried
+        by optical flow (no flow while the schedule takes every frame)."""
+        kf = self.keyframes
+        if kf is None:
+            return self.estimator.backend(img), None, None
+        kf.observe_frame(frame.timestamp_s)
+        gray = to_gray(img)
+        carried = None
+        if kf.interval_s() > 0 and self._prev_gray is not None and self._prev_gray.shape == gray.shape:
+            carried = carry(self._prev_gray, gray, self._prev_poses, self.estimator.min_score)
+        self._prev_gray = gray
+        key, why = kf.is_key(frame.timestamp_s, carried)
+        if not key and carried is not None:
+            poses = [c.pose for c in carried if c.kept > 0]
+        else:
+            m0, c1 = time.perf_counter(), time.process_time()
+            poses = self.estimator.backend(img)
+            kf.timed_model(time.perf_counter() - m0, time.process_time() - c1)
+            kf.last_key_s = frame.timestamp_s
+        self._prev_poses = poses
+        return poses, key, why
 
     def track(self, frame: Frame, result: ImageResult) -> FrameResult:
         """Ids and smoothing for a result already computed (also used to replay recorded detections)."""
