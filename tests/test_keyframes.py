@@ -129,3 +129,29 @@ def test_run_with_a_pose_rate_writes_key_frames(cli, tmp_path, walk):
     assert all(r["people"] and r["people"][0]["depth_m"] for r in recs)
     bad = cli("run", video, "--hfov", "60", "--cpu", "0", "--out", tmp_path / "x.jsonl")
     assert bad.rc == 2 and "--cpu" in bad.err
+
+
+def test_a_person_who_walks_in_is_found_at_the_next_scheduled_key_frame(movenet):
+    # One person in view; a second walks in from the right edge over 12 frames (30 fps). Carried frames
+    # carry only the people already found, so the newcomer waits for the next key frame: with
+    # --pose-rate 5 within 0.2 s (6 frames) of the frame the model on every frame first finds them
+    # (docs/stream.md; benchmarks/walk_in.py measures it over several entry phases).
+    img = kit.astronaut_bgr()
+    frames = []
+    for i in range(26):
+        people = [(img, 0.55, 10)]
+        u = (i - 7) / 12
+        if u >= 0:
+            people.append((img, 0.5, 640 - min(u, 1.0) * 276))
+        frames.append(kit.compose((640, 480), people))
+
+    def first_on_the_right(results):
+        return next(i for i, fr in enumerate(results)
+                    if any(p.box is not None and (p.box[0] + p.box[2]) / 2 > 320 for p in fr.result.people))
+
+    ref = first_on_the_right(_run(movenet, frames, None))
+    got_results = _run(movenet, frames, KeyFrames(pose_rate_hz=5.0))
+    got = first_on_the_right(got_results)
+    assert 0 <= got - ref <= 6, (ref, got)
+    assert got_results[got].key_frame is True  # found by the model, not carried
+    assert all(fr.key_frame is False for fr in got_results[ref:got])  # the frames before it were carried
