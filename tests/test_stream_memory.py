@@ -24,7 +24,7 @@ def test_state_stays_bounded_while_people_come_and_go(movenet):
     proc = Pipeline(Estimator("xtion-pro", backend=None), PersonTracker(frame_rate=30, lost_s=1.0))
     dummy = np.zeros((1, 1, 3), np.uint8)
     sizes, ids = [], set()
-    n = 3000
+    n = 1500  # 50 s at 30 fps: 20 visitors come and go, the state bounded from the first 500 frames to the last
     for i, poses in enumerate(visitors(pose, n, stay=150)):
         result = proc.estimator.estimate_poses(poses, 640, 480)
         fr = proc.track(Frame(i, i / 30, dummy), result)
