@@ -212,13 +212,12 @@ def test_malformed_camera_info_is_named_with_the_reason(cli, tmp_path, what, mon
 
 
 def _refused_before_any_model(cli, tmp_path, monkeypatch, path, words):
-    import egodist.cli._args as args_mod
+    from egodist.pose.spec import BackendSpec
 
     def no_model(*a, **k):
         raise AssertionError("the model was loaded")
 
-    monkeypatch.setattr(args_mod, "make_backend", no_model)
-    monkeypatch.setattr("egodist.cli._images.make_backend", no_model)
+    monkeypatch.setattr(BackendSpec, "build", no_model)  # every way a model loads goes through it
     out = tmp_path / "o.jsonl"
     r = cli("estimate", PHOTO, "--intrinsics", path, "--out", out).check(2)
     assert f"egodist estimate: {path}: " in r.err and words in r.err, r.err

@@ -294,18 +294,6 @@ def add_budget_arguments(parser: argparse.ArgumentParser) -> None:
                         "(the default there: key frames as often as the model keeps up, instead of dropping frames)")
 
 
-def keyframe_policy(args: argparse.Namespace, live: bool):
-    """The run's key-frame policy, or None (the model on every frame: files, --every-frame, or neither
-    flag on a source that waits for the model)."""
-    from egodist.stream.keyframes import KeyFrames
-
-    rate, cpu = getattr(args, "pose_rate", None), getattr(args, "cpu", None)
-    auto = live and not getattr(args, "every_frame", False)
-    if rate is None and cpu is None and not auto:
-        return None
-    return KeyFrames(pose_rate_hz=rate, cpu_fraction=cpu, auto=auto)
-
-
 def backend_spec(args: argparse.Namespace, jobs: int = 1) -> BackendSpec:
     """The pose backend the arguments name, not loaded yet (each worker of a batch loads its own);
     ``jobs`` workers share the cores when --threads is not given."""

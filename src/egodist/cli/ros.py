@@ -183,7 +183,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, camera, web_sock) -> int:
-    from egodist.cli.run import _install_stop_handlers, _processor, _Refused, _scene_settings
+    from egodist.cli._run_settings import scene_settings_from_args
+    from egodist.cli.run import _install_stop_handlers, _processor, _Refused
     from egodist.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
     try:
         import cyclonedds  # noqa: F401
@@ -208,7 +209,7 @@ def _run(args: argparse.Namespace, camera, web_sock) -> int:
         live = True
 
     try:
-        processor = _processor(args, _Src(), camera, frames_origin, scene=_scene_settings(args, messages=True))
+        processor = _processor(args, _Src(), camera, frames_origin, scene=scene_settings_from_args(args, messages=True))
     except (_Refused, CameraError) as exc:
         _say(f"egodist ros: {exc}")
         return EXIT_USAGE

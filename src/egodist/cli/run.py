@@ -4,23 +4,20 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 import threading
 from typing import TYPE_CHECKING
 
+from egodist.batch.one_source import ModelRefused as _Refused
+from egodist.batch.one_source import build_pipeline, open_source, silence_opencv, source_camera, source_inputs
+from egodist.batch.one_source import close_source as _close
+from egodist.batch.one_source import exit_status as _exit_status
+from egodist.batch.one_source import install_stop_handlers as _install_stop_handlers
 from egodist.camera import CameraError
 from egodist.camera.extrinsics import scene_pitch_deg
 from egodist.cli import _args
-from egodist.cli._args import (
-    add_camera_arguments,
-    add_pose_arguments,
-    add_scene_arguments,
-    add_tf_arguments,
-    camera_from_args,
-    check_scene_arguments,
-    make_backend,
-)
+from egodist.cli._args import add_camera_arguments, add_pose_arguments, add_scene_arguments, add_tf_arguments
+from egodist.cli._run_settings import pipeline_settings_from_args, source_settings_from_args
 from egodist.errors import EXIT_SOME_FAILED, OutputError
 
 if TYPE_CHECKING:
@@ -144,13 +141,13 @@ def run(args: argparse.Namespace) -> int:
                              "--resume", EXIT_USAGE)
             from egodist.cli._sources import run_batch
 
-            return run_batch(args, SourceWorker)
+            return run_batch(args)
         args.source = args.source[0]
     return run_one(args)
 
 
-def run_one(args: argparse.Namespace, backend=None) -> int:
-    """One SOURCE (``backend``: a pose model already loaded, as a batch's worker keeps one)."""
+def run_one(args: argparse.Namespace) -> int:
+    """One SOURCE, with every output the flags ask for (a batch's sources: egodist.batch.one_source)."""
     from egodist.errors import EXIT_USAGE
 
     web_sock = None
@@ -163,34 +160,31 @@ def run_one(args: argparse.Namespace, backend=None) -> int:
             return _fail(exc, EXIT_USAGE)
         args.scene = True  # the bird's-eye view is drawn from the record's scene
     try:
-        return _run_one(args, backend, web_sock)
+        return _run_one(args, web_sock)
     finally:
         if web_sock is not None:
             web_sock.close()
 
 
-def _run_one(args: argparse.Namespace, backend, web_sock) -> int:
+def _run_one(args: argparse.Namespace, web_sock) -> int:
     from egodist.errors import EXIT_USAGE
     from egodist.sources.base import SourceError
     from egodist.stream.runner import RunStats, run_stream
 
     if not args.verbose:
-        _silence_opencv()
+        silence_opencv()
+    settings = source_settings_from_args(args)
+    if settings.refusal is not None:
+        return _fail(settings.refusal, EXIT_USAGE)
     try:
-        camera = camera_from_args(args)
-        if args.scene or args.bag_out:
-            check_scene_arguments(args, camera)
-    except CameraError as exc:
-        return _fail(exc, EXIT_USAGE)
-    try:
-        source = _open_source(args)
+        source = open_source(args.source, settings)
     except SourceError as exc:
         return _fail(exc, EXIT_USAGE)
     inputs = source_inputs(source, args.source)
     try:  # every output is checked before the model loads: a refusal costs nothing and writes nothing
-        frames_origin = None if camera is not None else source_camera(source, args.source)
+        frames_origin = None if settings.pipeline.camera is not None else source_camera(source, args.source)
         _check_outputs(args, inputs)
-        processor = _processor(args, source, camera, frames_origin, backend, scene=_scene_settings(args))
+        processor = build_pipeline(settings.pipeline, source, frames_origin)
         outputs = _Outputs.open(args, source, inputs)
     except (OutputError, _Refused, CameraError) as exc:
         _close(source)
@@ -235,31 +229,6 @@ def _run_one(args: argparse.Namespace, backend, web_sock) -> int:
     return _exit_status(stats)
 
 
-class SourceWorker:
-    """Runs sources one after the other with one model (a pool worker, a Ray task, or this process)."""
-
-    def __init__(self, base: dict, backend=None):
-        self.base = base
-        self.backend = backend if backend is not None else make_backend(argparse.Namespace(**base))
-
-    def process(self, job):
-        from egodist.batch.sources import SourceDone, count_lines
-
-        args = argparse.Namespace(**self.base)
-        args.source, args.out, args.append, args.quiet = job.source, job.part, False, True
-        try:
-            status = run_one(args, self.backend)
-        except KeyboardInterrupt:
-            from egodist.errors import EXIT_INTERRUPTED
-
-            status = EXIT_INTERRUPTED
-        return SourceDone(job.index, status, count_lines(job.part))
-
-
-class _Refused(Exception):
-    """A run that cannot start (no pose model, unknown method): a usage error, said on stderr."""
-
-
 def _say(msg: str) -> None:
     print(msg, file=sys.stderr)
 
@@ -267,25 +236,6 @@ def _say(msg: str) -> None:
 def _fail(msg: object, status: int) -> int:
     _say(f"egodist run: {msg}")
     return status
-
-
-def _silence_opencv() -> None:
-    import cv2
-
-    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
-    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # FFmpeg's own lines (read when a capture opens)
-
-
-def _open_source(args: argparse.Namespace):
-    from egodist.sources.open import open_source
-
-    source = open_source(args.source, sample_fps=args.fps, folder_fps=args.folder_fps,
-                         open_timeout_s=args.open_timeout, read_timeout_s=args.read_timeout,
-                         give_up_s=args.give_up_after or None, base_frame=args.base_frame)
-    if source.live and args.fps:
-        _say("egodist run: --fps samples files; a live source is processed as fast as it can be "
-             "(older frames dropped)")
-    return source
 
 
 def _check_outputs(args: argparse.Namespace, inputs: list[str]) -> None:
@@ -303,72 +253,10 @@ def _check_outputs(args: argparse.Namespace, inputs: list[str]) -> None:
             raise OutputError(f"--out and --video-out name the same file ({args.out})")
 
 
-def source_camera(source, spec: str) -> str:
-    """With no camera flag: where this source's camera comes from ("bag:/camera/color/camera_info",
-    "realsense:SERIAL", "exif"), or CameraError naming the source and the ways to give one. Known
-    before the model loads, except a device's intrinsics (a RealSense), checked at its first frame."""
-    from egodist.camera.exif import camera_from_exif
-    from egodist.camera.profiles import NO_CAMERA_HINT
-
-    inner = getattr(source, "source", None)  # an RGB-D stream's recording or device
-    named = getattr(inner, "intrinsics_origin", None)
-    intr = getattr(source, "intrinsics", None)
-    if intr is not None:  # a bag's CameraInfo (read at open), a TUM sequence's published calibration
-        topic = getattr(inner, "info_topic", None)
-        return str(named or intr.origin or (f"bag:{topic}" if topic else getattr(source, "name", spec)))
-    if inner is not None and type(inner).__name__ == "RealSenseSource":
-        return str(named or getattr(inner, "name", "realsense"))  # its intrinsics come with the first frame
-    files = getattr(source, "files", None)
-    if files:  # an image folder: every photo's own EXIF focal length, or a refusal naming those without
-        missing = [str(f) for f in files if camera_from_exif(f) is None]
-        if not missing:
-            return "exif"
-        shown = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
-        raise CameraError(f"{spec}: no camera: {len(missing)} of {len(files)} images have no EXIF focal length "
-                          f"({shown}); {NO_CAMERA_HINT}")
-    what = ("the recording carries no intrinsics (camera_info)" if inner is not None
-            else "a video, camera or stream carries none")
-    raise CameraError(f"{spec}: no camera: {what}, and egodist does not guess one; {NO_CAMERA_HINT}")
-
-
-def _scene_settings(args: argparse.Namespace, *, messages: bool = False):
-    """The pipeline's scene settings: a scene for --scene (into the record) and for ROS messages
-    (--bag-out; ``messages`` for the node), which need one for positions and groups; None otherwise."""
-    from egodist.stream.process import SceneSettings
-
-    in_record = bool(getattr(args, "scene", False))
-    if not (in_record or messages or getattr(args, "bag_out", None)):
-        return None
-    return SceneSettings(camera_height_m=args.camera_height, pitch_deg=getattr(args, "pitch", None),
-                         min_score=args.min_score, in_record=in_record)
-
-
 def _processor(args: argparse.Namespace, source, camera, frames_origin: str | None = None, backend=None,
                scene=None):
-    """The run's Pipeline: estimator, tracker and smoother, and ``scene`` (SceneSettings or None). With
-    no camera flag the source's own intrinsics (a bag's CameraInfo, a RealSense) are used where it has
-    them (``frames_origin`` names them in the records), or each image's EXIF camera (an image folder)."""
-    from egodist.estimator import Estimator
-    from egodist.pose.movenet import ModelError
-    from egodist.stream.process import Pipeline
-
-    tracker = None
-    if not args.no_track:
-        from egodist.stream.track import PersonTracker, TrackingUnavailable
-
-        try:
-            tracker = PersonTracker(frame_rate=getattr(source, "fps", None) or 30.0, lost_s=args.lost_s)
-        except TrackingUnavailable as exc:
-            _say(f"egodist run: {exc}; going on without ids or smoothing (use --no-track to silence this)")
-    try:
-        estimator = Estimator(camera, backend or make_backend(args), method=args.method, min_score=args.min_score,
-                              pitch_deg=getattr(args, "pitch", None))
-    except (ModelError, ValueError) as exc:
-        raise _Refused(str(exc)) from None
-    from_frames = camera is None and frames_origin != "exif"
-    return Pipeline(estimator, tracker, camera_from_frames=from_frames, frames_origin=frames_origin,
-                    pitch_from_frames=getattr(args, "pitch", None) is None, scene=scene,
-                    keyframes=_args.keyframe_policy(args, live=bool(getattr(source, "live", False))))
+    """The run's Pipeline from the flags (egodist.batch.one_source.build_pipeline); ``scene``: SceneSettings or None."""
+    return build_pipeline(pipeline_settings_from_args(args, camera, scene=scene), source, frames_origin, backend)
 
 
 class _Outputs:
@@ -516,51 +404,6 @@ def _summary(stats, source, outputs: _Outputs, video_out: str | None) -> None:
          + (" (interrupted)" if stats.interrupted else ""))
     if video_out and outputs.video is not None and outputs.video.frames:
         _say(f"egodist run: annotated video: {video_out} ({outputs.video.frames} frames)")
-
-
-def _exit_status(stats) -> int:
-    from egodist.errors import EXIT_INTERRUPTED, EXIT_OK
-
-    if stats.interrupted:
-        return EXIT_INTERRUPTED
-    return EXIT_SOME_FAILED if stats.error else EXIT_OK
-
-
-def source_inputs(source, spec) -> list[str]:
-    """The files a source reads, which no output may overwrite: an image folder's images, else the
-    source itself when it is a file or folder (a video, a bag)."""
-    files = getattr(source, "files", None)
-    if files:
-        return [str(f) for f in files]
-    path = getattr(source, "path", None) or spec
-    return [str(path)] if isinstance(path, (str, os.PathLike)) and os.path.exists(path) else []
-
-
-def _close(source) -> None:
-    close = getattr(source, "close", None)
-    if close:
-        close()
-
-
-def _install_stop_handlers(stop: threading.Event):
-    """First Ctrl-C / SIGTERM: finish the current frame and close outputs. Second Ctrl-C: interrupt now."""
-    if threading.current_thread() is not threading.main_thread():
-        return lambda: None
-    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-
-    def handler(signum, _frame):
-        if stop.is_set() and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        stop.set()
-
-    for s in old:
-        signal.signal(s, handler)
-
-    def restore():
-        for s, h in old.items():
-            signal.signal(s, h)
-
-    return restore
 
 
 def _open_bag(args: argparse.Namespace, source):
