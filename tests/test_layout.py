@@ -137,3 +137,20 @@ def test_the_outputs_never_import_the_distance_model():
     bad = [f"{m} -> {d}" for m, deps in graph().items() if top(m) in outputs
            for d in deps if top(d) in ("distance", "estimator")]
     assert bad == []
+
+
+def test_the_batch_package_knows_nothing_of_the_command_line():
+    """egodist.batch takes a list of inputs and its settings (egodist.batch.settings), never flags: no
+    module of it imports argparse or egodist.cli, or names an argparse Namespace."""
+    bad = []
+    for path in sorted((PKG / "batch").rglob("*.py")):
+        me = module_name(path)
+        bad += [f"{me} -> {d}" for d in imports_of(path) if top(d) == "cli"]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                bad += [f"{me} -> {a.name}" for a in node.names if a.name.split(".")[0] == "argparse"]
+            elif isinstance(node, ast.ImportFrom) and not node.level and (node.module or "") == "argparse":
+                bad.append(f"{me} -> {node.module}")
+            elif getattr(node, "id", None) == "Namespace" or getattr(node, "attr", None) == "Namespace":
+                bad.append(f"{me}: Namespace at line {getattr(node, 'lineno', '?')}")
+    assert bad == []
