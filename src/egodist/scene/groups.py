@@ -179,13 +179,17 @@ def visibility_cost(xy: np.ndarray, centres: np.ndarray, body_radius: float, cos
     return out
 
 
-def _expand(unary: np.ndarray, mdl: float, labels: np.ndarray, alpha: int) -> tuple[np.ndarray, float]:
+def _expand(unary: np.ndarray, mdl: float, labels: np.ndarray, alpha: int,
+            current: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """The optimal alpha-expansion move (everyone keeps their label or takes ``alpha``) for
     E = sum_i unary[i, l_i] + mdl * |used labels|. Without pairwise terms it decomposes over the
     current labels: each label either sends its members with a gain to alpha, or all of them
-    (which also saves its label cost). Returns (labels, energy change). Vectorised over labels."""
+    (which also saves its label cost). Returns (labels, energy change). Vectorised over labels.
+    ``current``: unary[i, labels[i]], when the caller has it."""
     n, k = unary.shape
-    delta = unary[:, alpha] - unary[np.arange(n), labels]
+    if current is None:
+        current = unary[np.arange(n), labels]
+    delta = unary[:, alpha] - current
     neg = delta < 0
     cnt = np.bincount(labels, minlength=k)
     cnt_neg = np.bincount(labels, weights=neg, minlength=k)
@@ -213,21 +217,32 @@ def _assign(unary: np.ndarray, mdl: float, labels: np.ndarray, max_sweeps: int =
     """Minimise sum_i unary[i, l_i] + mdl * |used labels| from ``labels`` by alpha-expansion:
     sweep the optimal expansion move of every label until none lowers the energy."""
     labels = labels.copy()
+    rows = np.arange(len(labels))
+    # An expansion to alpha moves someone only when alpha is cheaper for them (delta < 0) or when whole
+    # labels move to save their label costs; a label nobody uses and nobody prefers to their own can
+    # still gather whole labels, so every alpha is tried, but the current costs are looked up once per move.
+    current = unary[rows, labels]
     for _ in range(max_sweeps):
         improved = False
         for alpha in range(unary.shape[1]):
-            labels, change = _expand(unary, mdl, labels, alpha)
+            new, change = _expand(unary, mdl, labels, alpha, current)
+            if new is not labels:
+                labels = new
+                current = unary[rows, labels]
             improved |= change < 0
         # Dissolve moves (not expansions): empty a label into the other used labels, each member
         # to its best one, when the saved label cost pays for it.
-        for lab in np.unique(labels):
+        used = np.unique(labels)
+        for lab in used:
             idx = np.flatnonzero(labels == lab)
-            others = np.setdiff1d(np.unique(labels), [lab])
+            others = used[used != lab]
             if len(idx) == 0 or len(others) == 0:
                 continue
             sub = unary[np.ix_(idx, others)]
             if sub.min(axis=1).sum() - unary[idx, lab].sum() - mdl < -1e-12:
                 labels[idx] = others[np.argmin(sub, axis=1)]
+                current = unary[rows, labels]
+                used = np.unique(labels)
                 improved = True
         if not improved:
             break
