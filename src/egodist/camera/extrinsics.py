@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from egodist.errors import EgodistError
 
@@ -108,6 +107,8 @@ class TransformTree:
                 or float(q @ q) < 1e-12:
             raise ValueError(f"not a transform: {parent!r} -> {child!r}, translation {p.tolist()}, "
                              f"rotation {q.tolist()}")
+        from scipy.spatial.transform import Rotation  # here: scipy.spatial costs every command's start
+
         rot = Rotation.from_quat(q).as_matrix()  # normalises the quaternion
         self._parent[child] = parent
         if static:
