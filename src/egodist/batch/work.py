@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import Any
 
 from egodist.camera import Camera, CameraError
-from egodist.camera.extrinsics import scene_pitch_deg
 from egodist.distance.methods import Method
 from egodist.pose.base import PoseBackend
 from egodist.pose.spec import BackendSpec
@@ -75,24 +74,28 @@ def failed(job: ImageJob, message: str, *, retry: bool = False) -> Done:
 
 
 class ImageWorker:
-    """Processes ImageJobs with one model, loaded once (``backend`` given, or built from the settings)."""
+    """Processes ImageJobs with one model, loaded once (``backend`` given, or built from the settings),
+    through the per-frame pipeline's still-image path (egodist.stream.process.Pipeline.process_still)."""
 
     def __init__(self, settings: ImageSettings, backend: PoseBackend | None = None):
         from egodist.estimator import Estimator
+        from egodist.stream.process import Pipeline, SceneSettings
 
         self.settings = settings
         if backend is None and settings.backend is not None:
             backend = settings.backend.build()
         self.estimator = Estimator(settings.camera, backend, method=settings.method, min_score=settings.min_score,
                                    pitch_deg=settings.pitch)
+        scene = SceneSettings(settings.camera_height, settings.pitch, settings.min_score) if settings.scene else None
+        self.pipeline = Pipeline(self.estimator, scene=scene)
 
     def process(self, job: ImageJob) -> Done:
         from egodist.output.writers import finite_or_none
 
         s = self.settings
-        result, image = next(self.estimator.estimate_many([(job.image, job.keypoints)], image_size=s.image_size))
-        if s.scene and not result.error:
-            result = with_scene(result, s, job.stem)
+        result, image, scene = self.pipeline.process_still(job.image, job.keypoints, image_size=s.image_size)
+        if scene is not None and s.plot_dir:
+            result = with_plot(result, scene, Path(s.plot_dir) / f"{job.stem}_scene.png")
         if s.annotate and image is not None and not result.error:
             from egodist.output.annotate import annotate, write_image
 
@@ -104,37 +107,22 @@ class ImageWorker:
         return Done(job.index, result.to_dict(), rows, result.error, summary)
 
 
-def with_scene(result: ImageResult, settings: ImageSettings, stem: str) -> ImageResult:
-    """The result with its scene attached; a failure is carried in its record, so it never costs the others."""
+def with_plot(result: ImageResult, scene, path: Path) -> ImageResult:
+    """The result after its bird's-eye PNG is written to ``path``; a plot that fails on this input is
+    carried in its record (named), so it never costs the others. Output errors stop the batch."""
     from egodist.errors import OutputError
+    from egodist.output.birdseye import save_scene_plot
 
     try:
-        attach_scene(result, settings.camera_height, scene_pitch_deg(settings.pitch, result.camera), settings.min_score,
-                     plot_dir=settings.plot_dir, stem=stem)
-    except (CameraError, ValueError) as exc:
-        result.error = f"{result.path}: {exc}"
+        save_scene_plot(scene, path, title=str(result.path))
     except (KeyboardInterrupt, OutputError, MemoryError):
         raise
+    except (CameraError, ValueError) as exc:
+        result.error = f"{result.path}: {exc}"
     except Exception as exc:  # a bug met on this input: named, and the batch goes on
         name = str(result.path)
         return ImageResult(name, None, None, error=f"{name}: internal error: {type(exc).__name__}: {exc}")
     return result
-
-
-def attach_scene(result, camera_height_m, pitch_deg, min_score=0.2, plot_dir=None, stem=None):
-    """Build the scene of one ImageResult (with the camera it was estimated with), put it in
-    ``result.extra["scene"]`` and optionally write its bird's-eye PNG to ``plot_dir/<stem>_scene.png``.
-    Returns the Scene."""
-    from egodist.scene import build_scene
-
-    scene = build_scene(result, None, camera_height_m, pitch_deg, min_score=min_score)
-    result.extra["scene"] = scene.to_dict()
-    if plot_dir:
-        from egodist.output.birdseye import save_scene_plot
-
-        name = stem or (Path(result.path).stem if result.path else "image")
-        save_scene_plot(scene, Path(plot_dir) / f"{name}_scene.png", title=str(result.path))
-    return scene
 
 
 def image_summary(result: ImageResult) -> str | None:

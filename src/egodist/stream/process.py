@@ -1,7 +1,8 @@
 """The per-frame pipeline: pose -> distance -> tracking -> smoothing -> the scene, and its JSON Lines record.
 
 ``Pipeline`` (``StreamProcessor`` is its old name) is what ``egodist run``, ``egodist ros`` and the
-benchmarks call per frame. It resolves the frame's camera and pitch once (the estimator's one
+benchmarks call per frame (``process``), and ``egodist estimate`` and ``scene`` and their batch workers per
+still image (``process_still``: no tracking, the scene of that image alone). It resolves the frame's camera and pitch once (the estimator's one
 precedence, egodist.estimator.Estimator.camera_for: the user's camera, else the source's for this
 frame, else EXIF, else refusal; the pitch by egodist.camera.extrinsics.camera_pitch_deg), measures each person
 once (PersonDistance: undistorted keypoints, cues, distance, the torso's ray), tracks and smooths them,
@@ -213,6 +214,39 @@ class Pipeline:
         if kf is not None and not key:
             kf.timed_carry(time.process_time() - c0)
         return fr
+
+    def process_still(self, image_path: str | None, keypoints_path: str | None = None, *,
+                      image_size: tuple[int, int] | None = None) -> tuple[ImageResult, np.ndarray | None, Any]:
+        """One still image (or its OpenPose keypoint file), as ``egodist estimate`` and ``scene`` and their
+        batch workers take it: (result, the BGR image or None, the image's scene or None). The estimator
+        resolves the camera and measures each person once (Estimator.estimate_many); with SceneSettings the
+        scene is built here, people named by their index, this image alone (no tracks, no groups held
+        over time), and put in ``result.extra["scene"]``. A bad input never raises: its result carries
+        the error, named after the input."""
+        from egodist.errors import OutputError
+        from egodist.scene import scene_from_people
+
+        result, image = next(self.estimator.estimate_many([(image_path, keypoints_path)], image_size=image_size))
+        settings = self.scene_settings
+        if settings is None or result.error:
+            return result, image, None
+        try:
+            if result.camera is None:
+                raise ValueError(f"{result.path}: the result has no camera")
+            scene = scene_from_people(result.people, result.camera, camera_height_m=settings.camera_height_m,
+                                      pitch_deg=scene_pitch_deg(settings.pitch_deg, result.camera),
+                                      min_score=settings.min_score)
+        except (CameraError, ValueError) as exc:
+            result.error = f"{result.path}: {exc}"
+            return result, image, None
+        except (KeyboardInterrupt, OutputError, MemoryError):
+            raise
+        except Exception as exc:  # a bug met on this input: named, and the batch goes on
+            name = str(result.path)
+            return ImageResult(name, None, None, error=f"{name}: internal error: {type(exc).__name__}: {exc}"), \
+                image, None
+        result.extra["scene"] = scene.to_dict()
+        return result, image, scene
 
     def _poses(self, frame: Frame, img: np.ndarray) -> tuple[list[Pose], bool | None, str | None]:
         """(poses, key frame?, why): the model's, or with key frames between them the last ones carried
