@@ -156,12 +156,13 @@ def leg_fusions(pose, cam):
 def synthetic_leg_check(n=600, seed=5):
     """Per leg allowance: the fused intervals' coverage and bias on n real ANSUR II people standing as
     people do (tests/test_population.py's draw: 2-10 m, yaw +-60, pitch 0-20 given, the assumed keypoint
-    noise), or None when the ANSUR II data are absent."""
+    noise) and on n walking (tests/postures.py's gait cycle, at a random phase, walking in any direction:
+    yaw +-180), as {population: {allowance: figures}}; None when the ANSUR II data are absent."""
     import dataclasses
 
     sys.path.insert(0, str(ROOT / "tests"))
     try:
-        from postures import POSTURE_MAKERS, pitched
+        from postures import POSTURE_MAKERS, pitched, walking_at_random
         from skeletons import ansur_people, place, project, torso_depth
     except Exception:  # noqa: BLE001 - the data or the helpers absent: no check
         return None
@@ -173,34 +174,37 @@ def synthetic_leg_check(n=600, seed=5):
     if not (data_root() / "anthropometry" / "ANSUR_II_MALE_Public.csv").exists():
         return None
     cam0 = CameraModel(k=178.6, fx=1000.0, fy=1000.0, cx=639.5, cy=359.5, image_size=(1280, 720))
-    rng = np.random.default_rng(seed)
-    draws = []
-    for body in ansur_people(rng, n):
-        z, pitch = rng.uniform(2, 10), rng.uniform(0, 20)
-        pts = pitched(place(POSTURE_MAKERS["standing"](rng, body), rng.uniform(-0.3, 0.3) * z, z,
-                            rng.uniform(-60, 60)), pitch)
-        xy = project(pts) + rng.normal(0, 1, (17, 2)) * keypoint_sd_px(float(pts[:, 2].mean()), 1000.0,
-                                                                        (1280, 720))[:, None]
-        draws.append((Pose(xy, np.full(17, 0.9), None, 0.9), dataclasses.replace(cam0, pitch_deg=pitch),
-                      torso_depth(pts)))
-    out = {}
-    for a in LEG_ALLOWANCES:
-        hits, errs = [], []
-        for pose, cam, zt in draws:
-            f, _ = fuse(pose, cam, leg_allowance=a)
-            if f is not None:
-                hits.append((f.interval68[0] <= zt <= f.interval68[1], f.interval95[0] <= zt <= f.interval95[1]))
-                errs.append(math.log(f.depth_m / zt))
-        c68, c95 = np.mean(hits, axis=0)
-        out[str(a)] = {"n": len(hits), "cov68": float(c68), "cov95": float(c95), "bias": float(np.expm1(np.mean(errs)))}
+    out: dict[str, dict[str, dict]] = {}
+    for population, make, yaw in (("standing", POSTURE_MAKERS["standing"], 60), ("walking", walking_at_random, 180)):
+        rng = np.random.default_rng(seed)
+        draws = []
+        for body in ansur_people(rng, n):
+            z, pitch = rng.uniform(2, 10), rng.uniform(0, 20)
+            pts = pitched(place(make(rng, body), rng.uniform(-0.3, 0.3) * z, z, rng.uniform(-yaw, yaw)), pitch)
+            xy = project(pts) + rng.normal(0, 1, (17, 2)) * keypoint_sd_px(float(pts[:, 2].mean()), 1000.0,
+                                                                            (1280, 720))[:, None]
+            draws.append((Pose(xy, np.full(17, 0.9), None, 0.9), dataclasses.replace(cam0, pitch_deg=pitch),
+                          torso_depth(pts)))
+        out[population] = {}
+        for a in LEG_ALLOWANCES:
+            hits, errs = [], []
+            for pose, cam, zt in draws:
+                f, _ = fuse(pose, cam, leg_allowance=a)
+                if f is not None:
+                    hits.append((f.interval68[0] <= zt <= f.interval68[1],
+                                 f.interval95[0] <= zt <= f.interval95[1]))
+                    errs.append(math.log(f.depth_m / zt))
+            c68, c95 = np.mean(hits, axis=0)
+            out[population][str(a)] = {"n": len(hits), "cov68": float(c68), "cov95": float(c95),
+                                       "bias": float(np.expm1(np.mean(errs)))}
     return out
 
 
 def leg_lodo_table(rows_by_config, synthetic):
     """Leave one dataset out for the leg allowance: chosen on the other datasets' people (smallest median
     |log error| of the fused depth), scored on the held-out one beside no allowance and the shipped one;
-    and the synthetic standing population's coverage and bias at each allowance (the bound that sets the
-    shipped value: within 3 points of 68% / 95% and 3% of bias)."""
+    and the synthetic standing and walking populations' coverage and bias at each allowance (the bound that
+    sets the shipped value: both within 3 points of 68% / 95% and 3% of bias)."""
     from egodist.distance.priors import LEG_ALLOWANCE_LOG
 
     shipped = str(LEG_ALLOWANCE_LOG)
@@ -227,13 +231,19 @@ def leg_lodo_table(rows_by_config, synthetic):
             lines.append(f"| {label} | {held} | {len(mine)} | {best} | {cells[0]} | {cells[1]} | "
                          f"{100 * cov[0]:.0f}% / {100 * cov[1]:.0f}% |")
     if synthetic:
-        lines += ["", "| leg allowance | synthetic standing people | cov68 | cov95 | bias | within bounds |",
+        def ok(v):
+            return abs(v["cov68"] - 0.683) <= 0.03 and abs(v["cov95"] - 0.95) <= 0.03 and abs(v["bias"]) <= 0.03
+
+        lines += ["", "| leg allowance | synthetic people standing / walking | cov68 standing / walking | "
+                  "cov95 standing / walking | bias standing / walking | both within bounds |",
                   "|---|---|---|---|---|---|"]
-        for a, v in synthetic.items():
-            ok = abs(v["cov68"] - 0.683) <= 0.03 and abs(v["cov95"] - 0.95) <= 0.03 and abs(v["bias"]) <= 0.03
+        stand, walk = synthetic["standing"], synthetic["walking"]
+        for a in stand:
+            v, w = stand[a], walk[a]
             mark = " (shipped)" if a == shipped else ""
-            lines.append(f"| {a}{mark} | {v['n']} | {100 * v['cov68']:.1f}% | {100 * v['cov95']:.1f}% | "
-                         f"{100 * v['bias']:+.1f}% | {'yes' if ok else 'no'} |")
+            lines.append(f"| {a}{mark} | {v['n']} / {w['n']} | {100 * v['cov68']:.1f}% / {100 * w['cov68']:.1f}% | "
+                         f"{100 * v['cov95']:.1f}% / {100 * w['cov95']:.1f}% | "
+                         f"{100 * v['bias']:+.1f}% / {100 * w['bias']:+.1f}% | {'yes' if ok(v) and ok(w) else 'no'} |")
     return "\n".join(lines)
 
 
@@ -833,8 +843,8 @@ def main(argv=None) -> int:
               "egodist.distance.priors.LEG_ALLOWANCE_LOG: how much shorter the leg cues' prior lengths are taken "
               "(and as much again as their log-SD) for legs that walk, step and pedal. KITTI's two folders are one "
               "dataset. Chosen on the other datasets' people (smallest median |log error|), reported on the one "
-              "held out; then the synthetic standing population at each value: the shipped value is the largest "
-              "that keeps it within bounds.", "",
+              "held out; then the synthetic populations at each value, standing (as people do) and walking (a gait "
+              "cycle, tests/postures.py): the shipped value is the largest that keeps both within bounds.", "",
               leg_lodo_table(rows_by_config, synthetic_leg_check())]
     text = "\n".join(lines) + "\n"
     atomic_write_text(args.out / "accuracy.md", text)

@@ -45,6 +45,38 @@ def folded(body: Body = MEAN_BODY, shank_deg: float = 0.0, thigh_deg: float = 0.
     return out
 
 
+# Walking: the thigh's angle from the vertical (hip flexion, + forward) and the knee's flexion over one gait
+# cycle (percent from heel strike), degrees, the mean curves of normal walking read at 10% steps (after
+# Winter 2009, Biomechanics and Motor Control of Human Movement, 4th ed., normal cadence; approximate, to
+# within about 5 degrees: loading-response knee ~18 at 15-20%, hip extension ~-10 at 50%, swing knee ~60 at
+# 70%, hip flexion ~28 late in swing). The legs are half a cycle apart.
+GAIT_CYCLE = np.array([
+    [0, 25, 5], [10, 22, 15], [20, 15, 18], [30, 7, 10], [40, -2, 5], [50, -10, 8],
+    [60, -5, 35], [70, 10, 60], [80, 22, 55], [90, 28, 25], [100, 25, 5]], dtype=float)
+
+
+def walking(body: Body = MEAN_BODY, phase: float = 0.0) -> np.ndarray:
+    """(17, 3) body-frame points of a person walking (forward is +z) at ``phase`` of the gait cycle (0 =
+    the left heel strikes): each leg hangs from its hip by GAIT_CYCLE's angles, the upper body (upright,
+    rigid) comes down with the pelvis until the lower ankle is at its standing height (the foot flat on
+    the floor: the stance heel's lift late in stance is left out, so the legs are if anything a little
+    less shortened than in real walking)."""
+    p = standing(body)
+    out = p.copy()
+    lowest = math.inf
+    for side, ph in (("left", phase), ("right", phase + 0.5)):
+        pct = 100.0 * (ph % 1.0)
+        thigh = math.radians(float(np.interp(pct, GAIT_CYCLE[:, 0], GAIT_CYCLE[:, 1])))
+        shank = thigh - math.radians(float(np.interp(pct, GAIT_CYCLE[:, 0], GAIT_CYCLE[:, 2])))
+        hip = p[KP[f"{side}_hip"]]
+        knee = hip + body.thigh * np.array([0.0, -math.cos(thigh), math.sin(thigh)])
+        out[KP[f"{side}_knee"]] = knee
+        out[KP[f"{side}_ankle"]] = knee + body.shank * np.array([0.0, -math.cos(shank), math.sin(shank)])
+        lowest = min(lowest, float(out[KP[f"{side}_ankle"], 1]))
+    out[:, 1] -= lowest - body.ankle
+    return out
+
+
 # Random posture makers: (rng, body) -> body-frame points.
 POSTURE_MAKERS = {
     "standing": lambda rng, b: folded(b, shank_deg=rng.uniform(-15, 15), thigh_deg=rng.uniform(-20, 20)),
@@ -53,3 +85,5 @@ POSTURE_MAKERS = {
                                        torso_deg=rng.uniform(10, 40)),
     "bending": lambda rng, b: folded(b, torso_deg=rng.uniform(40, 80)),
 }
+# Walking is not a posture the estimator reads (it reads it as standing): a population of its own.
+walking_at_random = lambda rng, b: walking(b, phase=rng.uniform(0, 1))  # noqa: E731

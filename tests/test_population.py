@@ -116,6 +116,54 @@ def test_with_the_assumed_keypoint_noise_both_methods_cover_near_nominal():
     assert 0.65 <= p68 <= 0.71 and 0.92 <= p95 <= 0.98
 
 
+def test_the_walking_skeleton_keeps_its_segments_and_stands_on_its_lower_foot():
+    from egodist.pose.base import KP
+    from postures import GAIT_CYCLE, walking
+    from skeletons import MEAN_BODY
+
+    b = MEAN_BODY
+    for phase in np.linspace(0, 1, 21):
+        p = walking(b, phase)
+        for side in ("left", "right"):
+            hip, knee, ankle = (p[KP[f"{side}_{j}"]] for j in ("hip", "knee", "ankle"))
+            assert np.linalg.norm(hip - knee) == pytest.approx(b.thigh)
+            assert np.linalg.norm(knee - ankle) == pytest.approx(b.shank)
+        assert min(p[KP["left_ankle"], 1], p[KP["right_ankle"], 1]) == pytest.approx(b.ankle)
+        # the upper body is the standing one, come down with the pelvis (never up: the legs only fold)
+        drop = standing(b)[KP["left_ear"], 1] - p[KP["left_ear"], 1]
+        assert 0.0 <= drop < 0.12
+    # at heel strike the leading (left) thigh is forward and the trailing knee flexed: feet apart
+    p = walking(b, 0.0)
+    assert p[KP["left_ankle"], 2] > 0.15 and p[KP["right_ankle"], 2] < -0.15  # a step of about half a metre
+    assert GAIT_CYCLE[0, 1:].tolist() == GAIT_CYCLE[-1, 1:].tolist()  # one whole cycle
+
+
+@needs_ansur
+def test_walking_people_are_covered_near_nominal_with_the_leg_allowance():
+    # 600 real ANSUR II people walking (tests/postures.py's gait cycle at a random phase) in any direction,
+    # 2-10 m, camera pitched 0-20 degrees (given), the assumed keypoint noise: the leg allowance
+    # (priors.LEG_ALLOWANCE_LOG) is bounded by this population and the standing one together
+    # (benchmarks/accuracy.py "Leg allowance"; measured 68.2% / 95.3%, bias -0.6%; without the allowance
+    # 65.2% / 90.5%, +1.8%: the gait's geometry alone reads walkers about 2% far).
+    from postures import pitched, walking_at_random
+
+    rng = np.random.default_rng(5)
+    hits, errs = [], []
+    for body in ansur_people(rng, 600):
+        z, pitch = rng.uniform(2, 10), rng.uniform(0, 20)
+        pts = pitched(place(walking_at_random(rng, body), rng.uniform(-0.3, 0.3) * z, z, rng.uniform(-180, 180)),
+                      pitch)
+        xy = project(pts) + rng.normal(0, 1, (17, 2)) * keypoint_sd_px(float(pts[:, 2].mean()), 1000.0,
+                                                                        (1280, 720))[:, None]
+        f, _ = fuse(Pose(xy, np.full(17, 0.9), None, 0.9), dataclasses.replace(CAM, pitch_deg=pitch))
+        zt = torso_depth(pts)
+        hits.append((f.interval68[0] <= zt <= f.interval68[1], f.interval95[0] <= zt <= f.interval95[1]))
+        errs.append(math.log(f.depth_m / zt))
+    c68, c95 = np.mean(hits, axis=0)
+    assert 0.653 <= c68 <= 0.713 and 0.92 <= c95 <= 0.98
+    assert abs(np.expm1(np.mean(errs))) < 0.02
+
+
 @needs_ansur
 def test_a_smoothed_track_keeps_the_person_constant_part_of_its_interval():
     # Real people walking from 6 m to 2 m over 3 s at 30 fps, noisy keypoints in every frame: the
