@@ -6,7 +6,8 @@
 
 Random ANSUR II bodies (tests/skeletons.py, drawn from the survey's per-sex statistics, not from the
 estimator's priors) standing, seated on a chair, squatting or bent forward 40-80 degrees
-(tests/postures.py), at 2.5-12 m, yaw -90..90 degrees, seen by a camera 1-1.8 m up pitched 0-20
+(tests/postures.py), walking (a gait cycle) and riding a bicycle (read as standing: no posture of their
+own), at 2.5-12 m, yaw -90..90 degrees, seen by a camera 1-1.8 m up pitched 0-20
 degrees down (fx 1000 px, 1280x720), with keypoint noise of 2% of the person's scale (at least 1 px).
 Prints per posture: how often the estimator reads that posture, MARE, mean signed error and the
 coverage of the 68% / 95% intervals of the torso point's depth. Runs in a few seconds.
@@ -27,7 +28,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from egodist.camera import CameraModel  # noqa: E402
 from egodist.distance.fused import fused_distance  # noqa: E402
-from postures import POSTURE_MAKERS, pitched  # noqa: E402
+from postures import POSTURE_MAKERS, pitched, riding_at_random, walking_at_random  # noqa: E402
 from skeletons import place, pose_of, random_body, torso_depth  # noqa: E402
 
 K = dict(fx=1000.0, fy=1000.0, cx=639.5, cy=359.5)
@@ -44,7 +45,10 @@ def main(argv=None) -> int:
     print(f"pitch {args.pitch}, {args.people} people per posture, seed {args.seed}\n")
     print("| posture | people | read as this posture | MARE | signed error | cov68 | cov95 |")
     print("|---|---|---|---|---|---|---|")
-    for name, make in POSTURE_MAKERS.items():
+    # Walking and riding are read as standing (no posture of their own): "read as" is the share read standing.
+    populations = {name: (make, name) for name, make in POSTURE_MAKERS.items()}
+    populations.update({"walking": (walking_at_random, "standing"), "riding a bicycle": (riding_at_random, "standing")})
+    for name, (make, reads_as) in populations.items():
         err, read, c68, c95 = [], [], [], []
         while len(err) < args.people:
             z, pitch = rng.uniform(2.5, 12), rng.uniform(0, 20)
@@ -59,7 +63,7 @@ def main(argv=None) -> int:
                 continue
             t = torso_depth(pts)
             err.append((out.depth_m - t) / t)
-            read.append(getattr(out, "posture", None) == name)  # None before postures existed
+            read.append(getattr(out, "posture", None) == reads_as)  # None before postures existed
             c68.append(out.interval68_m[0] <= t <= out.interval68_m[1])
             c95.append(out.interval95_m[0] <= t <= out.interval95_m[1])
         e = np.array(err)

@@ -85,5 +85,9 @@ POSTURE_MAKERS = {
                                        torso_deg=rng.uniform(10, 40)),
     "bending": lambda rng, b: folded(b, torso_deg=rng.uniform(40, 80)),
 }
-# Walking is not a posture the estimator reads (it reads it as standing): a population of its own.
+# Walking and riding a bicycle are not postures the estimator reads (it reads both as standing, mostly):
+# populations of their own. A rider sits 0.9 m up, thighs 30-80 degrees forward of the vertical through the
+# pedal stroke, shanks -25..15, leaning over the bars 20-45 degrees (a city or touring bike; judgement).
 walking_at_random = lambda rng, b: walking(b, phase=rng.uniform(0, 1))  # noqa: E731
+riding_at_random = lambda rng, b: folded(b, shank_deg=rng.uniform(-25, 15), thigh_deg=rng.uniform(-80, -30),  # noqa: E731
+                                         torso_deg=rng.uniform(20, 45), seat=0.9)
