@@ -172,7 +172,7 @@ def synthetic_leg_check(n=600, seed=5):
 
     if not (data_root() / "anthropometry" / "ANSUR_II_MALE_Public.csv").exists():
         return None
-    cam0 = CameraModel(k=178.6, fx=1000.0, fy=1000.0, cx=639.5, cy=359.5, image_size=(1280, 720))
+    cam0 = CameraModel(fx=1000.0, fy=1000.0, cx=639.5, cy=359.5, image_size=(1280, 720))
     rng = np.random.default_rng(seed)
     draws = []
     for body in ansur_people(rng, n):

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 import egodist
-from egodist.camera import Alignment, CameraModel, HfovCamera
-from egodist.camera.profiles import XTION_PRO
+from egodist.camera import CameraModel, HfovCamera
+from egodist.distance.equation1 import Alignment, Equation1
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.methods import METHODS
+from egodist.distance.profiles import XTION_PRO, Profile
 from egodist.estimator import Estimator, people_from_poses
 from egodist.results import ImageResult, PersonDistance
 from egodist.scene import build_scene
@@ -48,7 +49,7 @@ def test_alignment_is_applied_once_for_every_method():
 
 
     pose = skeleton_pose(CAM, x=4.0, y=0.3, yaw=math.pi)
-    moved = replace(CAM, alignment=Alignment(1.5, 0.25))
+    moved = Profile(CAM, replace(Equation1.of_camera(CAM), alignment=Alignment(1.5, 0.25)))
     for method in METHODS:
         (raw,) = people_from_poses([pose], CAM, method=method)
         (al,) = people_from_poses([pose], moved, method=method)

@@ -5,9 +5,9 @@ import json
 import pytest
 
 from conftest import row
-from egodist.camera import Alignment
-from egodist.camera.profiles import load_profile
 from egodist.cli.main import main
+from egodist.distance.equation1 import Alignment
+from egodist.distance.profiles import load_profile
 from egodist.testing import samples as synthetic
 
 
@@ -25,21 +25,22 @@ def test_fit_writes_a_profile_that_loads(data, tmp_path, capsys, monkeypatch):
     assert main(["fit", str(data / "corridor.csv"), "--out", str(out), "--json", str(tmp_path / "fit.json")]) == 0
     text = capsys.readouterr().out
     assert "paper form" in text and "full form" in text and "Spearman" in text
-    cam = load_profile(out)
-    assert cam.image_size == (640, 480) and cam.a == 0 and cam.b == 0
+    profile = load_profile(out)
+    cam, eq = profile.camera, profile.equation1
+    assert cam.image_size == (640, 480) and eq.image_size == (640, 480) and eq.a == 0 and eq.b == 0
     fit = json.loads((tmp_path / "fit.json").read_text())["fits"]["paper"]
-    assert cam.k == pytest.approx(fit["k"]) and abs(cam.k - synthetic.PAPER_K) < 3 * fit["params"]["k"]["stderr"]
+    assert eq.k == pytest.approx(fit["k"]) and abs(eq.k - synthetic.PAPER_K) < 3 * fit["params"]["k"]["stderr"]
     assert cam.source["samples"] == 1000 and cam.source["date"] == "2026-01-01"
     assert cam.source["fit"]["spearman_r"] < -0.9 and cam.source["depth"] == "patch"
     assert cam.name == "cam"
     # the profile estimates distance: D_et = k / 2 m gives 2 m
-    assert cam.depth(cam.k / 2.0) == pytest.approx(2.0)
+    assert eq.depth(eq.k / 2.0) == pytest.approx(2.0)
 
 
 def test_fit_can_keep_a_cameras_intrinsics(data, tmp_path):
     out = tmp_path / "i.json"
     assert main(["fit", str(data / "corridor.csv"), "--intrinsics", "xtion-pro", "--out", str(out)]) == 0
-    cam = load_profile(out)
+    cam = load_profile(out).camera
     assert cam.has_intrinsics and cam.fx == pytest.approx(570.3) and cam.cx == pytest.approx(319.5)
     assert cam.source["intrinsics"] == "xtion-pro" and cam.bearing_deg(319.5) == pytest.approx(0.0)
     assert main(["fit", str(data / "corridor.csv"), "--intrinsics", "nope", "--out", str(out)]) == 2
@@ -48,27 +49,27 @@ def test_fit_can_keep_a_cameras_intrinsics(data, tmp_path):
 def test_fit_full_form_profile(data, tmp_path):
     out = tmp_path / "full.json"
     assert main(["fit", str(data / "corridor.csv"), "--form", "full", "--robust", "huber", "--out", str(out)]) == 0
-    cam = load_profile(out)
+    cam, eq = load_profile(out).camera, load_profile(out).equation1
     assert cam.source["fit"]["form"] == "full" and cam.source["fit"]["loss"] == "huber"
-    assert cam.k == pytest.approx(cam.source["fit"]["k"]) and cam.a == pytest.approx(cam.source["fit"]["a"])
+    assert eq.k == pytest.approx(cam.source["fit"]["k"]) and eq.a == pytest.approx(cam.source["fit"]["a"])
 
 
 def test_align_stores_an_alignment(data, tmp_path, capsys):
     prof = tmp_path / "cam.json"
     assert main(["fit", str(data / "corridor.csv"), "--out", str(prof)]) == 0
-    before = load_profile(prof)
+    before = load_profile(prof).equation1
     assert before.alignment == Alignment()
     assert main(["align", str(prof), str(data / "lab.csv")]) == 0
     assert "true =" in capsys.readouterr().out
-    cam = load_profile(prof)
-    assert cam.k == before.k
-    assert cam.alignment.scale == pytest.approx(3.0 / 3.14, abs=0.02)
+    cam, eq = load_profile(prof).camera, load_profile(prof).equation1
+    assert eq.k == before.k
+    assert eq.alignment.scale == pytest.approx(3.0 / 3.14, abs=0.02)
     assert cam.source["alignment"]["method"] == "means" and cam.source["alignment"]["points"] == 3
     # estimates now come out in true distance: the mean reading at 3 m maps to about 3 m
-    assert cam.alignment.apply(3.12) == pytest.approx(3.0, abs=0.03)
+    assert eq.alignment.apply(3.12) == pytest.approx(3.0, abs=0.03)
     assert main(["align", str(prof), str(data / "lab.csv"), "--method", "samples", "--against", "estimate",
                  "--out", str(tmp_path / "b.json")]) == 0
-    assert load_profile(tmp_path / "b.json").source["alignment"]["against"] == "estimate"
+    assert load_profile(tmp_path / "b.json").camera.source["alignment"]["against"] == "estimate"
 
 
 def test_align_counts_rows_without_true_distance(data, tmp_path, capsys):

@@ -1,6 +1,5 @@
 """Fit of Equation (1): recovers the physics, agrees with SciPy, refuses what cannot be trusted."""
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -9,7 +8,9 @@ from scipy import optimize, stats
 from conftest import row
 from egodist.calibration.fit import FitRefused, excluded_report, fit_equation1, prepare
 from egodist.calibration.samples import read_samples
-from egodist.camera import Alignment, CameraModel
+from egodist.camera import EAR_TORSO_LENGTH_M, CameraModel
+from egodist.distance.equation1 import Alignment, Equation1
+from egodist.distance.profiles import Profile
 from egodist.estimator import people_from_poses
 from egodist.pose.openpose import poses_from_openpose
 from egodist.testing import samples as synthetic
@@ -188,7 +189,7 @@ def test_refuses_files_without_rows(write_csv):
 def test_alignment_applies_to_every_method(method):
     (pose,) = poses_from_openpose(openpose_person())
     base = CameraModel.from_hfov(60, 640, 480)
-    al = dataclasses.replace(base, alignment=Alignment(0.9, 0.05))
+    al = Profile(base, Equation1(k=base.fx * EAR_TORSO_LENGTH_M, image_size=(640, 480), alignment=Alignment(0.9, 0.05)))
     (p0,) = people_from_poses([pose], base, method=method)
     (p1,) = people_from_poses([pose], al, method=method)
     assert p1.depth_m == pytest.approx(0.9 * p0.depth_m + 0.05)

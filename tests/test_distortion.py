@@ -13,6 +13,8 @@ import pytest
 
 from egodist.camera import CameraError, CameraModel, Distortion
 from egodist.camera.undistort import distort_points, undistort_points
+from egodist.distance.equation1 import Equation1
+from egodist.distance.profiles import Profile
 from egodist.estimator import Estimator, people_from_poses
 from egodist.pose.base import KP, Pose
 from egodist.pose.undistort import undistort_pose
@@ -206,10 +208,11 @@ def test_openpose_neck_is_undistorted():
 def test_distortion_needs_the_camera_matrix():
     # refused where the camera is made (a profile, a file): before any model runs
     with pytest.raises(CameraError, match="distortion needs the camera matrix"):
-        CameraModel(k=180.0, image_size=(W, H), distortion=Distortion("plumb_bob", H36M_D))
+        CameraModel(image_size=(W, H), distortion=Distortion("plumb_bob", H36M_D))
     pose = shot(bodies(1, 0.5)[0], PLUMB)
     # zero coefficients need nothing
-    zero = CameraModel(k=180.0, image_size=(W, H), distortion=Distortion("plumb_bob", (0, 0, 0, 0)))
+    zero = Profile(CameraModel(image_size=(W, H), distortion=Distortion("plumb_bob", (0, 0, 0, 0))),
+                   Equation1(k=180.0, image_size=(W, H)))
     assert people_from_poses([pose], zero)[0].d_et_px is not None
 
 

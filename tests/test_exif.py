@@ -15,7 +15,7 @@ from PIL import Image, TiffImagePlugin
 
 from egodist.camera import CameraError
 from egodist.camera.exif import DIAGONAL_35MM, camera_from_exif
-from egodist.camera.profiles import XTION_PRO, resolve_camera
+from egodist.distance.profiles import XTION_PRO, resolve_camera
 from egodist.estimator import Estimator
 from egodist.output.annotate import annotate, camera_line
 

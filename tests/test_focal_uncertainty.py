@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from egodist.camera import CameraError, CameraModel
-from egodist.camera.profiles import load_profile, save_profile
 from egodist.distance.methods import METHODS
+from egodist.distance.profiles import load_profile, save_profile
 from skeletons import place, pose_of, standing
 
-CAM = CameraModel(k=178.6, fx=1000.0, fy=1000.0, cx=639.5, cy=359.5, image_size=(1280, 720))
+CAM = CameraModel(fx=1000.0, fy=1000.0, cx=639.5, cy=359.5, image_size=(1280, 720))
 
 
 @pytest.mark.parametrize("method", sorted(METHODS))
@@ -30,7 +30,7 @@ def test_a_focal_length_known_less_well_widens_the_systematic_part_and_the_inter
 def test_profiles_keep_the_focal_uncertainty_and_refuse_a_bad_one(tmp_path):
     p = tmp_path / "cam.json"
     save_profile(dataclasses.replace(CAM, focal_log_sd=0.03), p)
-    assert load_profile(p).focal_log_sd == 0.03
+    assert load_profile(p).camera.focal_log_sd == 0.03
     save_profile(CAM, p)
     assert "focal_log_sd" not in json.loads(p.read_text())  # exact: not written
     data = json.loads(p.read_text())

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from egodist.camera import CameraModel
+from egodist.camera import CameraError, CameraModel
+from egodist.distance.equation1 import Equation1
 from egodist.distance.fused import combine, fuse, fused_distance
 from egodist.distance.methods import METHODS
 from egodist.estimator import Estimator, people_from_poses
@@ -154,9 +155,11 @@ def test_intervals_are_calibrated_on_a_synthetic_population():
 def test_profile_without_fx_uses_effective_fx():
     pts = place(standing(), 0.0, 6.0)
     with_fx = fused_distance(pose_of(pts), CAM).depth_m
-    prof = CameraModel(k=1000.0 * 0.1786, image_size=(1280, 720))  # a fitted k, no intrinsics
-    no_fx = fused_distance(pose_of(pts), prof).depth_m
+    fitted = Equation1(k=1000.0 * 0.1786, image_size=(1280, 720))  # a fitted k, a camera without intrinsics
+    no_fx = fused_distance(pose_of(pts), CameraModel(image_size=(1280, 720)), equation1=fitted).depth_m
     assert no_fx == pytest.approx(with_fx, rel=1e-6)
+    with pytest.raises(CameraError, match="no focal length"):  # neither: named, never guessed
+        fused_distance(pose_of(pts), CameraModel(image_size=(1280, 720)))
 
 
 def test_fused_is_the_default_and_fills_person_fields():
@@ -197,15 +200,16 @@ def test_profile_with_one_side_visible_uses_that_side():
 
 
 def test_paper_interval_follows_the_ears_mean_view_offset_only_for_k_from_the_focal_length():
-    from egodist.camera.profiles import XTION_PRO
     from egodist.distance.measure import measure_ear_torso
     from egodist.distance.paper import VIEW_LOG_MEAN, paper_distance
+    from egodist.distance.profiles import XTION_PRO
 
     pose = pose_of(place(standing(), 0.0, 5.0, 30.0))
     est = paper_distance(pose, CAM)  # k = fx * L: Equation 1 reads near by the ear's sideways offset
     centre = math.sqrt(est.interval68_m[0] * est.interval68_m[1])
     assert centre == pytest.approx(est.depth_m * math.exp(VIEW_LOG_MEAN), rel=1e-9)
-    fitted = paper_distance(pose, XTION_PRO.for_image(1280, 960))  # the paper's fitted k: its people's view in it
+    xtion = XTION_PRO.for_image(1280, 960)  # the paper's fitted k: its people's view in it
+    fitted = paper_distance(pose, xtion.camera, equation1=xtion.equation1)
     assert math.sqrt(fitted.interval68_m[0] * fitted.interval68_m[1]) == pytest.approx(fitted.depth_m, rel=1e-9)
     # On the test bodies D_et is never shorter than in profile and over yaws at least the offset's mean
     # longer: the shift goes the right way and does not overcorrect.

@@ -14,8 +14,8 @@ import pytest
 
 from egodist.camera import CameraError, Distortion
 from egodist.camera.files import read_intrinsics
-from egodist.camera.profiles import load_profile
 from egodist.cli.main import main
+from egodist.distance.profiles import load_profile
 from egodist.sources.rgbd.folder import FolderSource, tum_intrinsics
 from egodist.testing import samples as synthetic
 from fuzzkit import PHOTO
@@ -144,7 +144,7 @@ def test_opencv_distortion_models_by_count_and_by_name(tmp_path):
 
 def test_a_profile_is_read_by_the_same_flag(tmp_path, by_fx):
     from egodist.camera import CameraModel
-    from egodist.camera.profiles import save_profile
+    from egodist.distance.profiles import save_profile
 
     p = tmp_path / "cam.json"
     save_profile(CameraModel.from_intrinsics(FX, W, H, fy=FY, cx=CX, cy=CY), p)
@@ -305,7 +305,7 @@ def test_fit_keeps_a_camera_file_in_the_profile(tmp_path, capsys):
                                   width=1280, height=960))
     out = tmp_path / "cam.json"
     assert main(["fit", str(samples), "--intrinsics", str(f), "--out", str(out)]) == 0, capsys.readouterr().err
-    cam = load_profile(out)
+    cam = load_profile(out).camera
     assert cam.image_size == (640, 480) and cam.fx == pytest.approx(285.0) and cam.fy == pytest.approx(285.5)
     assert cam.cx == pytest.approx((320.5 + 0.5) / 2 - 0.5)
     assert cam.distortion == Distortion("plumb_bob", (-0.21, 0.05, 0.001, -0.002, 0.0))
@@ -313,9 +313,10 @@ def test_fit_keeps_a_camera_file_in_the_profile(tmp_path, capsys):
     out2 = tmp_path / "k.json"
     assert main(["fit", str(samples), "--K", "570,571,319.5,239.5", "--dist=-0.2,0.04,0,0", "--out",
                  str(out2)]) == 0
-    cam2 = load_profile(out2)
+    cam2 = load_profile(out2).camera
     assert (cam2.fx, cam2.cx) == (570, 319.5) and cam2.distortion.coeffs == (-0.2, 0.04, 0, 0)
-    assert cam2.k == cam.k  # the fit itself does not depend on the intrinsics
+    # the fit itself does not depend on the intrinsics
+    assert load_profile(out2).equation1 == load_profile(out).equation1
     bad = tmp_path / "bad.yaml"
     bad.write_text("camera_matrix: {rows: 3, cols: 3, data: [1, 2]}\n")
     capsys.readouterr()
@@ -377,7 +378,7 @@ def test_collect_prints_the_fit_command_that_keeps_the_camera(tmp_path, astronau
     argv = shlex.split(command)[1:]
     argv[1], argv[-1] = str(corridor), str(tmp_path / "cam.json")
     assert main(argv) == 0, capsys.readouterr().err
-    cam = load_profile(tmp_path / "cam.json")
+    cam = load_profile(tmp_path / "cam.json").camera
     assert (cam.fx, cam.fy, cam.cx, cam.cy) == (612.3, 611.8, 255, 256.5)
     # --intrinsics FILE: checked before any work, and named in the printed command
     f = tmp_path / "ost.yaml"

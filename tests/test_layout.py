@@ -16,9 +16,11 @@ PKG = SRC / "egodist"
 STAGES = [
     {"errors", "safe_output", "atomic", "jsonfile"},  # shared ground: error classes, safe file writing, JSON files
     # the camera package (model, lens, frames, TF, camera files, profiles, EXIF); the old module names of its parts
-    {"camera", "profile", "intrinsics", "exif", "extrinsics", "geometry"},
+    {"camera", "intrinsics", "exif", "extrinsics", "geometry"},
     {"pose", "sources"},  # frames in, keypoints out
-    {"distance", "results"},  # keypoints -> cues -> depth; the typed results
+    # keypoints -> cues -> depth (with Equation (1) and the profiles that hold a camera's fit); the typed
+    # results; ``profile`` is the old name of egodist.distance.profiles
+    {"distance", "results", "profile"},
     {"estimator"},  # the whole per-image path
     {"stream", "scene"},  # over time (tracking, smoothing); over people (positions, groups)
     {"output", "calibration", "ros", "web"},  # files, images, video, plots; samples -> fit -> profile; the ROS 2
@@ -128,6 +130,27 @@ def test_the_camera_package_knows_nothing_of_people():
     bad = [f"{m} -> {d}" for m, deps in graph().items() if m.startswith("egodist.camera")
            for d in deps if top(d) not in ("camera", "errors", "safe_output", "jsonfile")]
     assert bad == []
+
+
+def test_equation1_lives_with_the_distance_model():
+    """Equation (1)'s k, a, b and the alignment are the distance model's (egodist.distance.equation1), not
+    the camera's: CameraModel has no such field nor the equation's maths, and no module of the camera
+    package names D_et, Equation1 or an alignment (a profile file's numbers are read there as numbers)."""
+    from dataclasses import fields
+
+    from egodist.camera import CameraModel
+
+    assert {f.name for f in fields(CameraModel)} & {"k", "a", "b", "alignment"} == set()
+    assert [n for n in ("k", "a", "b", "alignment", "depth", "d_et") if hasattr(CameraModel, n)] == []
+    banned = {"d_et", "d_et_px", "Equation1", "Alignment", "alignment", "depth_from_d_et"}
+    found = []
+    for path in sorted((PKG / "camera").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = {getattr(node, "id", None), getattr(node, "attr", None), getattr(node, "arg", None)}
+            if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+                names.add(node.name)
+            found += [f"{module_name(path)}: {n}" for n in names & banned]
+    assert found == []
 
 
 def test_the_outputs_never_import_the_distance_model():

@@ -5,8 +5,8 @@ from functools import partial
 
 import pytest
 
-from egodist.camera.profiles import XTION_PRO
 from egodist.cli.main import main
+from egodist.distance.profiles import XTION_PRO
 from egodist.estimator import people_from_poses as _people_from_poses
 from egodist.pose.openpose import OpenPoseError, poses_from_openpose, read_openpose_json
 

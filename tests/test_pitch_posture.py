@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 from egodist.camera import CameraError, CameraModel
-from egodist.camera.profiles import load_profile, save_profile
 from egodist.cli.main import main
 from egodist.distance.fused import fused_distance
 from egodist.distance.pitch import level_points, world_down
 from egodist.distance.posture import classify
+from egodist.distance.profiles import load_profile, save_profile
 from egodist.estimator import Estimator, people_from_poses
 from egodist.eval import data_root
 from egodist.pose.base import KP
@@ -113,9 +113,9 @@ def test_pitch_reaches_the_camera_from_every_way_in(tmp_path):
     assert Estimator(CAM).camera_for(W, H).pitch_deg is None
     prof = tmp_path / "cam.json"
     save_profile(replace(CAM, pitch_deg=12.5), prof)
-    assert load_profile(prof).pitch_deg == 12.5
+    assert load_profile(prof).camera.pitch_deg == 12.5
     save_profile(CAM, prof)
-    assert "pitch_deg" not in json.loads(prof.read_text()) and load_profile(prof).pitch_deg is None
+    assert "pitch_deg" not in json.loads(prof.read_text()) and load_profile(prof).camera.pitch_deg is None
     for bad in (90.0, -91.0, math.nan):
         with pytest.raises(CameraError, match="pitch"):
             replace(CAM, pitch_deg=bad)

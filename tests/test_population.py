@@ -25,7 +25,7 @@ from skeletons import _ansur_heights, ansur_people, place, project, standing, to
 
 ANSUR = data_root() / "anthropometry"
 needs_ansur = pytest.mark.skipif(not (ANSUR / "ANSUR_II_MALE_Public.csv").exists(), reason="ANSUR II data absent")
-CAM = CameraModel(k=178.6, fx=1000.0, fy=1000.0, cx=639.5, cy=359.5, image_size=(1280, 720))
+CAM = CameraModel(fx=1000.0, fy=1000.0, cx=639.5, cy=359.5, image_size=(1280, 720))
 
 
 @needs_ansur

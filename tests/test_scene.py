@@ -206,7 +206,7 @@ def test_track_ids_name_people_and_members():
 def test_camera_without_intrinsics_is_a_clear_error():
     res = ImageResult("s", W, H, [])
     with pytest.raises(ValueError, match="intrinsics"):
-        build_scene(res, CameraModel(k=100.0))
+        build_scene(res, CameraModel())
 
 
 def test_birdseye_plot_png(tmp_path):

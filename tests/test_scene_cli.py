@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from egodist.camera import CameraModel
-from egodist.camera.profiles import save_profile
 from egodist.cli.main import main
+from egodist.distance.equation1 import Equation1
+from egodist.distance.profiles import Profile, save_profile
 from egodist.pose.base import KP
 from egodist.testing.people import skeleton_pose
 
@@ -87,7 +88,8 @@ def test_estimate_without_scene_is_unchanged(tmp_path):
 
 def test_scene_needs_a_camera_with_intrinsics(tmp_path, capsys):
     prof = tmp_path / "cam.json"
-    save_profile(CameraModel(k=100.0, image_size=(640, 480), name="nofx"), prof)
+    save_profile(Profile(CameraModel(image_size=(640, 480), name="nofx"), Equation1(k=100.0, image_size=(640, 480))),
+                 prof)
     assert main(["estimate", "x.png", "--profile", str(prof), "--scene"]) == 2
     assert "intrinsics" in capsys.readouterr().err
     assert main(["scene", "x.png", "--profile", str(prof)]) == 2

@@ -74,4 +74,4 @@ def test_project_rejects_points_behind_camera_and_missing_intrinsics():
     with pytest.raises(ValueError, match="behind"):
         project(np.array([[0.0, 0.0, -1.0]]), CAM)
     with pytest.raises(ValueError, match="intrinsics"):
-        project(np.array([[0.0, 0.0, 1.0]]), CameraModel(k=100.0))
+        project(np.array([[0.0, 0.0, 1.0]]), CameraModel())

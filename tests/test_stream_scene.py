@@ -37,10 +37,11 @@ def test_run_scene_needs_intrinsics(tmp_path):
 
 def _profile_without_fx(tmp_path):
     from egodist.camera import CameraModel
-    from egodist.camera.profiles import save_profile
+    from egodist.distance.equation1 import Equation1
+    from egodist.distance.profiles import Profile, save_profile
 
     path = tmp_path / "nofx.json"
-    save_profile(CameraModel(k=100.0, image_size=(640, 480)), path)
+    save_profile(Profile(CameraModel(image_size=(640, 480)), Equation1(k=100.0, image_size=(640, 480))), path)
     return path
 
 

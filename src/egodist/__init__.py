@@ -9,8 +9,9 @@ Quick start::
 """
 
 from egodist.camera import Camera, CameraError, CameraModel, HfovCamera
-from egodist.camera.profiles import XTION_PRO, load_profile, resolve_camera, save_profile
+from egodist.distance.equation1 import Alignment, Equation1
 from egodist.distance.methods import Method
+from egodist.distance.profiles import XTION_PRO, Profile, load_profile, resolve_camera, save_profile
 from egodist.errors import EgodistError, OutputError
 from egodist.estimator import Estimator, estimate
 from egodist.pose.movenet import ModelError
@@ -21,5 +22,6 @@ from egodist.sources.images import ImageError
 __version__ = "0.1.0"
 
 __all__ = ["estimate", "Estimator", "ImageResult", "PersonDistance", "Method", "Camera", "CameraModel",
-           "HfovCamera", "XTION_PRO", "resolve_camera", "load_profile", "save_profile",
+           "HfovCamera", "Equation1", "Alignment", "Profile", "XTION_PRO", "resolve_camera", "load_profile",
+           "save_profile",
            "EgodistError", "CameraError", "ImageError", "ModelError", "SourceError", "OutputError", "__version__"]

@@ -2,7 +2,8 @@
 (``Estimator.estimate_many``).
 
 The distance methods (egodist.distance) return depth on the depth sensor's scale; the camera
-profile's alignment (true = scale * depth + offset) is applied here, once, for every method.
+profile's alignment (true = scale * depth + offset, held by its Equation (1):
+egodist.distance.equation1) is applied here, once, for every method.
 """
 
 from __future__ import annotations
@@ -15,14 +16,16 @@ from pathlib import Path
 
 import numpy as np
 
-from egodist.camera import Alignment, Camera, CameraError, CameraModel
+from egodist.camera import Camera, CameraError, CameraModel
 from egodist.camera.exif import camera_from_exif
 from egodist.camera.extrinsics import camera_pitch_deg
-from egodist.camera.profiles import CameraSpec, no_camera_message, resolve_camera
+from egodist.camera.profiles import no_camera_message
 from egodist.camera.undistort import distort_points
+from egodist.distance.equation1 import Alignment, Equation1, equation1_of
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.measure import DEFAULT_MIN_SCORE
 from egodist.distance.methods import DEFAULT_METHOD, METHODS, Method, check_method
+from egodist.distance.profiles import CameraSpec, Profile, resolve_camera
 from egodist.errors import OutputError
 from egodist.pose.base import Pose, PoseBackend
 from egodist.pose.openpose import OpenPoseError, read_openpose_json
@@ -52,22 +55,33 @@ def aligned(est: DistanceEstimate, alignment: Alignment) -> DistanceEstimate:
 
 def people_from_poses(
     poses: list[Pose],
-    camera: CameraModel,
+    camera: CameraModel | Profile,
     *,
     method: Method = DEFAULT_METHOD,
     min_score: float = DEFAULT_MIN_SCORE,
+    equation1: Equation1 | None = None,
 ) -> list[PersonDistance]:
     """Distances for poses already found in an image of the camera's size.
+
+    ``equation1``: Equation (1) at that size (its alignment applies to every method); None: a
+    Profile's own, else k = fx * L from the camera.
 
     With lens distortion on the camera the keypoints are undistorted first (egodist.camera.undistort):
     D_et, the cues, depth, range and bearing are measured on the undistorted points, while the record
     keeps the pose, box, ear and torso point in the captured image's pixels (for drawing)."""
     fn = METHODS[check_method(method)]
+    if isinstance(camera, Profile):
+        if equation1 is None:
+            equation1 = camera.equation1
+        camera = camera.camera
+    if equation1 is None:
+        equation1 = Equation1.of_camera(camera)  # None without fx: the paper's cue refuses it by name
+    alignment = Alignment() if equation1 is None else equation1.alignment
     people = []
     for i, pose in enumerate(poses):
         measured = undistort_pose(pose, camera)  # the pose itself without distortion
         with np.errstate(all="ignore"):  # degenerate keypoints: checked below, not warned about
-            est = aligned(fn(measured, camera, min_score), camera.alignment)
+            est = aligned(fn(measured, camera, min_score, equation1=equation1), alignment)
             p = PersonDistance(
                 index=i, box=pose.box, score=pose.score, pose=pose, pose_undistorted=measured, method=method,
                 ear_side=est.ear_side, ear_xy=est.ear_xy, torso_xy=est.torso_xy, torso_source=est.torso_source,
@@ -131,9 +145,11 @@ class Estimator:
     """Distance to every person in an image (scikit-learn-like: explicit parameters, then use).
 
     Args:
-        camera: built-in name (``"xtion-pro"``), profile path, profile dict, CameraModel (its k is
-            scaled to each image's resolution) or HfovCamera (a field of view: fx follows each
-            image's width). ``camera_for(w, h)`` gives the CameraModel of one image size.
+        camera: built-in name (``"xtion-pro"``), profile path, profile dict, Profile (a camera with
+            its fitted Equation (1), scaled to each image's resolution), CameraModel (Equation (1)
+            takes k = fx * L) or HfovCamera (a field of view: fx follows each image's width).
+            ``camera_for(w, h)`` gives the CameraModel of one image size, ``equation1_for`` its
+            Equation (1).
             None (the default): each image's own camera, from its EXIF focal length
             (egodist.camera.exif); an image without one (an array, a photo with no EXIF) raises
             CameraError. egodist never guesses a camera.
@@ -148,6 +164,7 @@ class Estimator:
     """
 
     camera: Camera | None
+    equation1: Equation1 | None  # the profile's fitted Equation (1); None: k = fx * L from each camera
     method: Method
 
     def __init__(
@@ -161,9 +178,15 @@ class Estimator:
     ):
         self.method = check_method(method)
         if pitch_deg is not None:
-            CameraModel(k=1.0, pitch_deg=pitch_deg)  # validates: CameraError naming the problem
+            CameraModel(pitch_deg=pitch_deg)  # validates: CameraError naming the problem
         self.pitch_deg = pitch_deg
-        self.camera = None if camera is None else resolve_camera(camera)
+        resolved = None if camera is None else resolve_camera(camera)
+        if isinstance(resolved, Profile):
+            self.camera, self.equation1 = resolved.camera, resolved.equation1
+        else:
+            self.camera, self.equation1 = resolved, None
+            if isinstance(resolved, CameraModel):
+                equation1_of(resolved, None)  # a camera without fx has no Equation (1): CameraError now
         self._backend = backend
         self.min_score = min_score
 
@@ -193,6 +216,17 @@ class Estimator:
             raise CameraError(no_camera_message(path))
         return self._pitched(cam, source_pitch_deg)
 
+    def equation1_for(self, width: int, height: int, camera: CameraModel, *,
+                      source_camera: CameraModel | None = None) -> Equation1:
+        """Equation (1) at this image size for ``camera`` (``camera_for``'s): the profile's fit, else
+        k = fx * L from the camera it was scaled from (the estimator's, the source's, or the image's own)."""
+        if self.equation1 is not None:
+            return self.equation1.for_image(width, height)
+        base = self.camera if self.camera is not None else source_camera
+        if isinstance(base, CameraModel):
+            return equation1_of(base, None).for_image(width, height)
+        return equation1_of(camera, None)
+
     def camera_of(self, result: ImageResult) -> CameraModel:
         """The camera ``result`` was measured with (``result.camera``), else this estimator's camera at its
         size (a stream's frames carry theirs: stream.process.FrameResult.camera)."""
@@ -214,9 +248,10 @@ class Estimator:
         ``source_pitch_deg``: the camera and its pitch the source gave for this frame (camera_info, TF,
         a bag), used where the estimator was given none (``camera_for``)."""
         cam = self.camera_for(width, height, path, source_camera=source_camera, source_pitch_deg=source_pitch_deg)
-        people = people_from_poses(poses, cam, method=self.method, min_score=self.min_score)
+        eq = self.equation1_for(width, height, cam, source_camera=source_camera)
+        people = people_from_poses(poses, cam, method=self.method, min_score=self.min_score, equation1=eq)
         return ImageResult(path, width, height, people, camera=cam,
-                           backend=getattr(self._backend, "name", None) if self._backend else None)
+                           backend=getattr(self._backend, "name", None) if self._backend else None, equation1=eq)
 
     def estimate(self, image: str | os.PathLike[str] | np.ndarray) -> ImageResult:
         """One image (path, or BGR uint8 array as OpenCV gives) -> ImageResult.

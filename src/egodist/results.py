@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from egodist.camera import CameraModel
+from egodist.distance.equation1 import Equation1
 from egodist.distance.methods import DEFAULT_METHOD, Method
 from egodist.pose.base import Pose
 
@@ -164,6 +165,8 @@ class ImageResult:
     # The record's "camera" object when read back from a record (from_dict): the record holds the
     # camera in brief, not whole, so it stays the summary it was.
     camera_recorded: dict[str, Any] | None = None
+    # Equation (1) at this image's size, as the estimator used it (a profile's fit, else k = fx * L)
+    equation1: Equation1 | None = None
 
     @property
     def ok(self) -> bool:
@@ -227,7 +230,8 @@ class ImageResult:
             "width": self.width,
             "height": self.height,
             "backend": self.backend,
-            "camera": camera_summary(self.camera) if self.camera is not None else self.camera_recorded,
+            "camera": (camera_summary(self.camera, self.equation1) if self.camera is not None
+                       else self.camera_recorded),
             "error": self.error,
             "people": [p.to_dict() for p in self.people],
             **finite_tree(self.extra),
@@ -261,9 +265,12 @@ class ImageResult:
         return rows
 
 
-def camera_summary(cam: CameraModel) -> dict[str, Any]:
-    """The JSON record's "camera" object: the camera at the image's size, in brief."""
-    return {"name": cam.name, "k": round(cam.k, 4), "a": round(cam.a, 4), "b": round(cam.b, 4),
+def camera_summary(cam: CameraModel, equation1: Equation1 | None = None) -> dict[str, Any]:
+    """The JSON record's "camera" object: the camera at the image's size, in brief, with the Equation (1)
+    it was used with (None: k = fx * L from the camera; k, a, b null for a camera without fx)."""
+    eq = equation1 if equation1 is not None else Equation1.of_camera(cam)
+    k, a, b = (None, None, None) if eq is None else (round(eq.k, 4), round(eq.a, 4), round(eq.b, 4))
+    return {"name": cam.name, "k": k, "a": a, "b": b,
             "fx": None if cam.fx is None else round(cam.fx, 3),
             "image_size": list(cam.image_size) if cam.image_size else None,
             "source": cam.origin,

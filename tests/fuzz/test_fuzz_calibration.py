@@ -14,7 +14,8 @@ import pytest
 from conftest import row
 from egodist.calibration import report as report_mod
 from egodist.camera import CameraModel
-from egodist.camera.profiles import load_profile, save_profile
+from egodist.distance.equation1 import Equation1
+from egodist.distance.profiles import Profile, load_profile, save_profile
 from egodist.testing import samples as synthetic
 from fuzzkit import fingerprint, leftovers
 
@@ -41,7 +42,7 @@ def lab(tmp_path):
 def profile(tmp_path):
     p = tmp_path / "in" / "cam.json"
     p.parent.mkdir(exist_ok=True)
-    save_profile(CameraModel(k=102.9, image_size=(640, 480), name="cam"), p)
+    save_profile(Profile(CameraModel(image_size=(640, 480), name="cam"), Equation1(k=102.9, image_size=(640, 480))), p)
     return p
 
 
@@ -73,7 +74,7 @@ def test_align_refuses_a_profile_that_is_also_a_samples_file(cli, lab):
 
 def test_align_rewrites_its_profile_in_place_however_spelt(cli, lab, profile):
     cli("align", profile, lab, "--out", profile.parent / "." / profile.name).check(0)
-    assert load_profile(profile).alignment.scale != 1.0
+    assert load_profile(profile).equation1.alignment.scale != 1.0
 
 
 def test_two_outputs_may_not_be_one_file(cli, lab, tmp_path):
@@ -335,7 +336,7 @@ def test_a_unicode_path_is_read_and_named(cli, tmp_path):
     synthetic.write(p, synthetic.laboratory(LAB_TABLE, seed=5))
     out = tmp_path / "é 距离 ☃" / "cam ☃.json"
     cli("fit", p, "--out", out).check(0)
-    assert str(p) in load_profile(out).source["files"]
+    assert str(p) in load_profile(out).camera.source["files"]
 
 
 @pytest.mark.parametrize("cmd", ["fit", "analyze", "align", "report"])

@@ -9,7 +9,7 @@ import math
 import pytest
 
 from egodist.camera import CameraError
-from egodist.camera.profiles import load_profile
+from egodist.distance.profiles import load_profile
 
 GOOD = {"schema": "egodist.camera-profile/1", "k": 250.0, "a": 0.0, "b": 0.0, "image_size": [640, 480],
         "fx": 570.3, "fy": 570.3, "cx": 319.5, "cy": 239.5, "alignment": {"scale": 1.0, "offset": 0.0},
@@ -89,13 +89,15 @@ def test_a_bad_profile_is_named_with_its_field(tmp_path, case, data, words):
 def test_the_good_profile_loads_and_nan_in_the_free_form_source_is_kept(tmp_path):
     path = tmp_path / "good.json"
     path.write_bytes(_with(source={"fit": {"sd": math.nan}}))
-    cam = load_profile(path)
-    assert (cam.k, cam.image_size, cam.cx, cam.name) == (250.0, (640, 480), 319.5, "robot")
+    profile = load_profile(path)
+    cam = profile.camera
+    assert (profile.equation1.k, cam.image_size, cam.cx, cam.name) == (250.0, (640, 480), 319.5, "robot")
     assert math.isnan(cam.source["fit"]["sd"])
     path.write_text(json.dumps({"k": 250, "image_size": [640.0, 480.0], "fx": None, "alignment": None}))
-    cam = load_profile(path)
+    profile = load_profile(path)
+    cam = profile.camera
     assert cam.image_size == (640, 480) and isinstance(cam.image_size[0], int) and cam.fx is None
-    assert cam.alignment.identity
+    assert profile.equation1.alignment.identity and profile.equation1.image_size == (640, 480)
 
 
 def test_a_folder_or_a_huge_file_is_not_a_profile(tmp_path):

@@ -16,6 +16,7 @@ from egodist.batch.work import ImageSettings
 from egodist.camera import Camera
 from egodist.camera.extrinsics import DEFAULT_BASE_FRAME
 from egodist.distance.methods import DEFAULT_METHOD, Method
+from egodist.distance.profiles import Profile
 from egodist.pose.spec import BackendSpec
 from egodist.stream.process import SceneSettings
 
@@ -40,7 +41,7 @@ class PipelineSettings:
     """The per-frame pipeline's (egodist.stream.process.Pipeline): the estimator's camera, model, method
     and pitch; tracking and smoothing; key frames; the scene."""
 
-    camera: Camera | None  # the user's; None: the source's own (a bag's camera_info), EXIF, or refused
+    camera: Camera | Profile | None  # the user's (a Profile: with its Equation (1)); None: the source's, EXIF, refused
     backend: BackendSpec
     method: Method = DEFAULT_METHOD
     min_score: float = 0.2

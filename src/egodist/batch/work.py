@@ -13,6 +13,7 @@ from typing import Any
 from egodist.camera import Camera, CameraError
 from egodist.camera.extrinsics import scene_pitch_deg
 from egodist.distance.methods import Method
+from egodist.distance.profiles import Profile
 from egodist.pose.base import PoseBackend
 from egodist.pose.spec import BackendSpec
 from egodist.results import ImageResult
@@ -22,7 +23,7 @@ from egodist.results import ImageResult
 class ImageSettings:
     """Everything a worker needs to process images as the command would (picklable)."""
 
-    camera: Camera | None
+    camera: Camera | Profile | None
     backend: BackendSpec | None  # None: OpenPose keypoint files, no model
     method: Method
     min_score: float

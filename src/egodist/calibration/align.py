@@ -20,7 +20,8 @@ import numpy as np
 from egodist.calibration.analyze import key_groups
 from egodist.calibration.refusal import Refused
 from egodist.calibration.samples import DEPTH_COLUMNS, SampleSet, SkipReport
-from egodist.camera import Alignment, CameraModel
+from egodist.distance.equation1 import Alignment
+from egodist.distance.profiles import Profile
 from egodist.output.writers import finite_or_none
 
 METHODS = ("means", "samples")
@@ -88,7 +89,7 @@ AGAINST = ("sensor", "estimate")
 NEEDS = {"means": (2, 2), "samples": (3, 2)}  # (rows, key distances) each method needs at least
 
 
-def measured_distances(profile: CameraModel, samples: SampleSet, against: str = "sensor",
+def measured_distances(profile: Profile, samples: SampleSet, against: str = "sensor",
                        depth: str = "patch") -> tuple[np.ndarray, SkipReport]:
     """What is aligned, one value per row (NaN where there is none), and a counted reason for each
     row left out: the depth reading (``against="sensor"``) or the profile's own unaligned distance
@@ -98,7 +99,7 @@ def measured_distances(profile: CameraModel, samples: SampleSet, against: str = 
         ok, skipped = samples.depth(depth)
         measured = np.where(ok, getattr(samples, DEPTH_COLUMNS[depth]), np.nan)
     elif against == "estimate":
-        raw = replace(profile, alignment=Alignment())
+        raw = replace(profile.equation1, alignment=Alignment())
         measured = np.full(len(samples), np.nan)
         sizes = set(zip(samples.image_width.tolist(), samples.image_height.tolist(), strict=True))
         for w, h in sorted(sizes):
@@ -126,9 +127,9 @@ def shortfall(measured: np.ndarray, true: np.ndarray, method: str) -> tuple[str,
             f"--method {method} needs at least {rows} rows at {distances} or more key distances")
 
 
-def aligned_profile(profile: CameraModel, fit: AlignmentFit, *, against: str, depth: str, files: list[str],
-                    date: str) -> CameraModel:
-    """``profile`` with the fitted alignment, its ``source`` recording how it was made."""
-    source = finite_or_none({**profile.source, "alignment": {
+def aligned_profile(profile: Profile, fit: AlignmentFit, *, against: str, depth: str, files: list[str],
+                    date: str) -> Profile:
+    """``profile`` with the fitted alignment, its camera's ``source`` recording how it was made."""
+    source = finite_or_none({**profile.camera.source, "alignment": {
         **fit.to_dict(), "against": against, "depth": depth, "files": files, "date": date}})
-    return replace(profile, alignment=fit.alignment, source=source)
+    return Profile(replace(profile.camera, source=source), replace(profile.equation1, alignment=fit.alignment))

@@ -24,7 +24,8 @@ import numpy as np
 from egodist.calibration.refusal import Refused
 from egodist.calibration.samples import DEPTH_COLUMNS, SampleSet, SkipReport
 from egodist.camera import CameraModel
-from egodist.camera.profiles import resolve_camera
+from egodist.distance.equation1 import Equation1
+from egodist.distance.profiles import Profile, camera_part, resolve_camera
 from egodist.output.writers import finite_or_none
 
 FORMS = {"paper": ("k",), "full": ("a", "b", "k")}
@@ -389,13 +390,13 @@ def intrinsics_for(camera: str | CameraModel, image_size: tuple[int, int]) -> di
     """fx, fy, cx, cy and the distortion of a camera (a CameraModel, a built-in name or a profile),
     scaled to the samples' image size (for ``profile_from_fit``). CameraError or ValueError when
     ``camera`` cannot be used."""
-    base = (camera if isinstance(camera, CameraModel) else resolve_camera(camera)).for_image(*image_size)
+    base = (camera if isinstance(camera, CameraModel) else camera_part(resolve_camera(camera))).for_image(*image_size)
     return {n: getattr(base, n) for n in ("fx", "fy", "cx", "cy", "distortion")}
 
 
 def profile_from_fit(result: FitResult, data: FitData, samples: SampleSet, *, name: str, depth: str, date: str,
                      intrinsics: str | None = None, intrinsic_values: dict[str, Any] | None = None,
-                     warnings: Sequence[str] = ()) -> CameraModel:
+                     warnings: Sequence[str] = ()) -> Profile:
     """The camera profile of a fit: its k, a, b at the samples' image size, ``intrinsic_values``
     (``intrinsics_for(intrinsics, ...)``) when given, and a ``source`` record of how it was made."""
     source = {
@@ -405,6 +406,7 @@ def profile_from_fit(result: FitResult, data: FitData, samples: SampleSet, *, na
         "skipped_rows": len(samples.skipped) + len(data.skipped) + int(result.excluded.size),
         "intrinsics": intrinsics, "fit": result.to_dict(), "warnings": list(warnings)}
     intr = intrinsic_values or {}
-    return CameraModel(k=result.k, a=result.a, b=result.b, image_size=data.image_size, name=name,
-                       fx=intr.get("fx"), fy=intr.get("fy"), cx=intr.get("cx"), cy=intr.get("cy"),
-                       distortion=intr.get("distortion"), source=finite_or_none(source))
+    camera = CameraModel(image_size=data.image_size, name=name,
+                         fx=intr.get("fx"), fy=intr.get("fy"), cx=intr.get("cx"), cy=intr.get("cy"),
+                         distortion=intr.get("distortion"), source=finite_or_none(source))
+    return Profile(camera, Equation1(k=result.k, a=result.a, b=result.b, image_size=data.image_size))

@@ -1,7 +1,7 @@
 """The camera: everything about how a point in the world becomes a pixel, and nothing about people.
 
-- ``model``: the camera model (intrinsics, lens distortion, the profile's Equation (1) k, a, b and
-  alignment, where it came from); ``HfovCamera`` for a field of view alone.
+- ``model``: the camera model (intrinsics, lens distortion, where it came from); ``HfovCamera`` for a
+  field of view alone. Equation (1) and the alignment are the distance model's (egodist.distance.equation1).
 - ``undistort``: the lens model applied to pixels (OpenCV).
 - ``frames``: coordinate frames (the optical frame, REP 103's floor frame, the pitch between them).
 - ``extrinsics``: where the camera is on the robot (TF), its pitch, and the one precedence for it.
@@ -18,7 +18,6 @@ from egodist.camera.model import (
     DISTORTION_MODELS,
     EAR_TORSO_LENGTH_M,
     EAR_TORSO_LENGTH_SD_M,
-    Alignment,
     Camera,
     CameraError,
     CameraModel,
@@ -26,5 +25,5 @@ from egodist.camera.model import (
     HfovCamera,
 )
 
-__all__ = ["DISTORTION_ALIASES", "DISTORTION_MODELS", "EAR_TORSO_LENGTH_M", "EAR_TORSO_LENGTH_SD_M", "Alignment",
+__all__ = ["DISTORTION_ALIASES", "DISTORTION_MODELS", "EAR_TORSO_LENGTH_M", "EAR_TORSO_LENGTH_SD_M",
            "Camera", "CameraError", "CameraModel", "Distortion", "HfovCamera"]

@@ -18,7 +18,8 @@
   ``fisheye_model``) = equidistant (4 coefficients); else by count: 4 or 5 = plumb_bob, 8 =
   rational_polynomial (plumb_bob when k4..k6 are 0), 12 or 14 only when the thin-prism and tilt
   terms are 0 (read as the 8 before them). All-zero coefficients (in either format) = no distortion.
-- **An egodist camera profile** JSON (``egodist.camera.profiles.load_profile``), so one flag takes them all.
+- **An egodist camera profile** JSON (its camera; ``egodist.distance.profiles.load_profile`` gives
+  it with its fitted Equation (1)), so one flag takes them all.
 
 Image size: when the file gives it, the camera holds for that size (and is rescaled to images of
 the same aspect ratio, refused for others); without it, the numbers are used as given for images
@@ -36,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from egodist.camera import CameraError, CameraModel, Distortion
-from egodist.camera.profiles import load_profile
+from egodist.camera.profiles import read_profile_file
 
 FORMATS = ("ROS camera_info YAML (camera_calibration_parsers)",
            "OpenCV FileStorage YAML/XML/JSON (camera_matrix, distortion_coefficients)",
@@ -86,7 +87,7 @@ def read_intrinsics(path: str | os.PathLike) -> CameraModel:
     if head.startswith("{"):
         if '"camera_matrix"' in text or '"cameraMatrix"' in text:  # OpenCV's JSON FileStorage
             return _read_opencv(p)
-        return load_profile(p)
+        return read_profile_file(p)[0]  # the camera (egodist.distance.profiles: with its Equation (1))
     if head.startswith("%YAML") or head.startswith("<?xml") or head.startswith("<opencv_storage>") \
             or "!!opencv-matrix" in text:
         return _read_opencv(p)

@@ -1,16 +1,12 @@
-"""The camera/distance model: Equation (1) of Pathi et al. (2019) and the camera's intrinsics.
+"""The camera model: intrinsics, lens distortion, image size and where the camera came from.
 
-    D_et = a + k / (d - b)        (Equation 1)        =>        d = b + k / (D_et - a)
+The paper's distance model (Equation (1), its k, a, b and the alignment to true distance) is not
+the camera's: it lives with the distance model, ``egodist.distance.equation1``. A pinhole camera
+gives it k = fx * L, with L the real ear-to-torso length of an average adult (``EAR_TORSO_LENGTH_M``,
+kept here as the constant every layer shares).
 
-d is depth along the optical axis (what the paper's depth sensor measured at the torso pixel).
-k is in pixel-metres and holds for one sensor + lens at one image resolution; it scales linearly
-with the resolution for the same lens (so does a, in pixels; b, in metres, does not).
-
-With intrinsics and no data at all, a pinhole camera gives k = fx * L, with L the real
-ear-to-torso length of an average adult (see ``EAR_TORSO_LENGTH_M``).
-
-Only the maths lives here; profile files, built-in cameras and ``resolve_camera`` are in
-``egodist.camera.profiles``.
+Profile files and the built-in cameras are in ``egodist.distance.profiles`` (a camera with its
+fitted Equation (1)); the profile file's schema and field checks in ``egodist.camera.profiles``.
 """
 
 from __future__ import annotations
@@ -18,8 +14,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from typing import Any, TypeAlias
-
-import numpy as np
 
 from egodist.errors import EgodistError
 
@@ -34,21 +28,6 @@ EAR_TORSO_LENGTH_SD_M = 0.0186
 
 class CameraError(EgodistError, ValueError):
     """An invalid camera parameter or profile; the message names the problem."""
-
-
-@dataclass(frozen=True)
-class Alignment:
-    """Maps depth-sensor distance to true distance: true = scale * depth + offset (paper, Sec. 5.4)."""
-
-    scale: float = 1.0
-    offset: float = 0.0
-
-    def apply(self, depth: Any) -> Any:
-        return self.scale * depth + self.offset
-
-    @property
-    def identity(self) -> bool:
-        return self.scale == 1.0 and self.offset == 0.0
 
 
 # Lens distortion models as ROS's camera_info names them, with the coefficient counts OpenCV takes.
@@ -91,15 +70,11 @@ class Distortion:
 
 @dataclass(frozen=True)
 class CameraModel:
-    """Equation (1) parameters for one camera at one image size, plus optional intrinsics.
+    """One camera at one image size: optional intrinsics, lens distortion and provenance.
 
     Attributes:
-        k: pixel-metres at ``image_size``.
-        a: pixel offset of Equation (1) (0 in the paper).
-        b: metre offset of Equation (1) (0 in the paper).
-        image_size: (width, height) the parameters hold for; ``None`` = any (used as given).
+        image_size: (width, height) the intrinsics hold for; ``None`` = any (used as given).
         fx, fy, cx, cy: pinhole intrinsics in pixels at ``image_size``; needed for range/bearing.
-        alignment: depth-sensor -> true distance map stored by ``egodist align``.
         name: short label; ``source``: where the numbers came from (free-form, kept in profiles).
         distortion: the lens distortion of the images (keypoints are undistorted before measuring).
         origin: where this camera was taken from, as the outputs say it ("--fx", "exif",
@@ -112,15 +87,11 @@ class CameraModel:
             estimator measures the body in a level view (egodist.distance.pitch).
     """
 
-    k: float
-    a: float = 0.0
-    b: float = 0.0
     image_size: tuple[int, int] | None = None
     fx: float | None = None
     fy: float | None = None
     cx: float | None = None
     cy: float | None = None
-    alignment: Alignment = field(default_factory=Alignment)
     name: str = "custom"
     source: dict[str, Any] = field(default_factory=dict)
     distortion: Distortion | None = None
@@ -129,12 +100,8 @@ class CameraModel:
     pitch_deg: float | None = None
 
     def __post_init__(self) -> None:
-        _check_positive("k", self.k)
         if not (math.isfinite(self.focal_log_sd) and 0.0 <= self.focal_log_sd <= 1.0):
             raise CameraError(f"focal_log_sd must be a log-SD in [0, 1], got {self.focal_log_sd!r}")
-        for n in ("a", "b"):
-            if not math.isfinite(getattr(self, n)):
-                raise CameraError(f"{n} must be a finite number, got {getattr(self, n)!r}")
         for n in ("fx", "fy"):
             v = getattr(self, n)
             if v is not None:
@@ -154,10 +121,6 @@ class CameraModel:
             if isinstance(p, bool) or not isinstance(p, (int, float)) or not (math.isfinite(p) and -90 < p < 90):
                 raise CameraError(f"pitch must be a number of degrees between -90 and 90 (down positive), got {p!r}")
             object.__setattr__(self, "pitch_deg", float(p))
-        if not (math.isfinite(self.alignment.scale) and self.alignment.scale > 0):
-            raise CameraError(f"alignment scale must be > 0, got {self.alignment.scale!r}")
-        if not math.isfinite(self.alignment.offset):
-            raise CameraError(f"alignment offset must be a finite number, got {self.alignment.offset!r}")
 
     # --- construction ---------------------------------------------------------------------
     @classmethod
@@ -170,27 +133,24 @@ class CameraModel:
         fy: float | None = None,
         cx: float | None = None,
         cy: float | None = None,
-        length_m: float = EAR_TORSO_LENGTH_M,
     ) -> CameraModel:
-        """k = fx * L: the pinhole model with the anthropometric ear-torso length L.
+        """A pinhole camera of focal length fx (Equation (1) then takes k = fx * L: egodist.distance.equation1).
 
         Without width and height, fx holds for every image as given (the principal point is then
         taken at each image's centre)."""
         _check_positive("fx", fx)
-        _check_positive("ear-torso length", length_m)
         size = (int(width), int(height)) if width is not None and height is not None else None
         if size is not None:  # the principal point defaults to the image centre
             cx = (size[0] - 1) / 2 if cx is None else cx
             cy = (size[1] - 1) / 2 if cy is None else cy
         return cls(
-            k=fx * length_m,
             image_size=size,
             fx=float(fx),
             fy=float(fy if fy is not None else fx),
             cx=_opt_float(cx),
             cy=_opt_float(cy),
             name="intrinsics",
-            source={"method": "k = fx * L", "fx": float(fx), "L_m": length_m},
+            source={"method": "k = fx * L", "fx": float(fx), "L_m": EAR_TORSO_LENGTH_M},
             origin="intrinsics",
         )
 
@@ -206,7 +166,7 @@ class CameraModel:
 
     # --- resolution -----------------------------------------------------------------------
     def for_image(self, width: int, height: int) -> CameraModel:
-        """The same lens at another resolution: k, a and the intrinsics scale with the width.
+        """The same lens at another resolution: the intrinsics scale with the width.
 
         A model without an image size holds for any image; it gets this image's centre as its
         principal point when it has none."""
@@ -229,31 +189,12 @@ class CameraModel:
             )
         return replace(
             self,
-            k=self.k * sx,
-            a=self.a * sx,
             image_size=(int(width), int(height)),
             fx=_scaled(self.fx, sx),
             fy=_scaled(self.fy, sy),
             cx=None if self.cx is None else (self.cx + 0.5) * sx - 0.5,
             cy=None if self.cy is None else (self.cy + 0.5) * sy - 0.5,
         )
-
-    # --- Equation (1) -----------------------------------------------------------------------
-    def depth(self, d_et_px: Any, *, aligned: bool = True) -> Any:
-        """Depth in metres (aligned to true distance when the profile has an alignment, unless
-        ``aligned=False``). NaN where D_et <= a (the equation has no positive solution there)."""
-        d = np.asarray(d_et_px, dtype=float)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            z = np.where(d > self.a, self.b + self.k / (d - self.a), np.nan)
-        if aligned:
-            z = self.alignment.apply(z)
-        return float(z) if z.ndim == 0 else z
-
-    def d_et(self, depth_m: Any) -> Any:
-        """The forward model, Equation (1), without alignment: expected D_et at depth d."""
-        d = np.asarray(depth_m, dtype=float)
-        out = self.a + self.k / (d - self.b)
-        return float(out) if out.ndim == 0 else out
 
     @property
     def has_intrinsics(self) -> bool:
@@ -311,7 +252,7 @@ def _scaled(v: float | None, s: float) -> float | None:
 class HfovCamera:
     """A camera known by its horizontal field of view: fx follows each image's width.
 
-    It holds for no image size in particular, so it has no k: ``for_image(w, h)`` gives the
+    It holds for no image size in particular, so it has no focal length: ``for_image(w, h)`` gives the
     CameraModel of one image size (the Estimator does this for every image)."""
 
     name = "hfov"

@@ -1,5 +1,9 @@
-"""Camera profiles: the file schema (``egodist.camera-profile/1``), loading and saving, the built-in
-cameras and ``resolve_camera`` (a name, path, dict or model -> a camera).
+"""Camera profile files: the schema (``egodist.camera-profile/1``), reading and writing, and how a
+command is told to give a camera.
+
+A profile holds a camera and its fitted Equation (1): this module reads and writes the camera and the
+Equation (1) numbers as the file has them (k, a, b, alignment); ``egodist.distance.profiles`` makes
+a ``Profile`` of them, and holds the built-in cameras and ``resolve_camera``.
 
 A profile is hand-edited as often as written by ``egodist fit``/``align``: every field's type and
 finiteness is checked on load, and a CameraError names the file and the field.
@@ -16,32 +20,41 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any, TypeAlias
 
-from egodist.camera import Alignment, Camera, CameraError, CameraModel, Distortion, HfovCamera
+from egodist.camera import CameraError, CameraModel, Distortion
 from egodist.jsonfile import JsonFileError, read_json_file
 from egodist.safe_output import atomic_write_text
 
 SCHEMA = "egodist.camera-profile/1"
 
 
-def profile_to_dict(camera: CameraModel) -> dict[str, Any]:
-    """The profile file's JSON object for ``camera``."""
-    d = asdict(camera)
+# The Equation (1) numbers of a profile file, by field name ("alignment.scale"/"alignment.offset" for
+# the alignment object): read and written here as numbers; egodist.distance.equation1 gives them meaning.
+ProfileNumbers: TypeAlias = dict[str, float]
+
+
+def profile_file_dict(camera: CameraModel, numbers: ProfileNumbers) -> dict[str, Any]:
+    """The profile file's JSON object for ``camera`` and its Equation (1) ``numbers`` (k, a, b,
+    alignment.scale, alignment.offset), its fields in the order profiles have always had."""
+    cam = asdict(camera)
+    d: dict[str, Any] = {"schema": SCHEMA, "k": numbers["k"], "a": numbers["a"], "b": numbers["b"]}
     d["image_size"] = list(camera.image_size) if camera.image_size else None
-    d.pop("origin")  # where this run took the camera from, not part of the camera
-    if camera.pitch_deg is None:
-        d.pop("pitch_deg")  # unknown: left out, as profiles before it were written
-    if not camera.focal_log_sd:
-        d.pop("focal_log_sd")  # exact (a calibration): the field is for cameras known less well
-    if camera.distortion is None:
-        d.pop("distortion")
-    else:
+    d.update({n: cam[n] for n in ("fx", "fy", "cx", "cy")})
+    d["alignment"] = {"scale": numbers["alignment.scale"], "offset": numbers["alignment.offset"]}
+    d["name"], d["source"] = cam["name"], cam["source"]
+    # origin (where this run took the camera from) is not part of the camera
+    if camera.distortion is not None:
         d["distortion"] = {"model": camera.distortion.model, "coeffs": list(camera.distortion.coeffs)}
-    return {"schema": SCHEMA, **d}
+    if camera.focal_log_sd:  # exact (a calibration) is left out: the field is for cameras known less well
+        d["focal_log_sd"] = camera.focal_log_sd
+    if camera.pitch_deg is not None:  # unknown: left out, as profiles before it were written
+        d["pitch_deg"] = camera.pitch_deg
+    return d
 
 
-def profile_from_dict(data: Any, *, origin: str = "profile") -> CameraModel:
-    """A model from a parsed profile; every field's type and range is checked first, and a
-    CameraError names ``origin`` and the field (a profile is hand-edited as often as written)."""
+def read_profile_dict(data: Any, *, origin: str = "profile") -> tuple[CameraModel, ProfileNumbers]:
+    """The camera and the Equation (1) numbers of a parsed profile; every field's type and range is
+    checked first, and a CameraError names ``origin`` and the field (a profile is hand-edited as
+    often as written)."""
     if not isinstance(data, dict):
         raise CameraError(f"{origin}: a camera profile is a JSON object, not {_kind(data)}")
     if "k" not in data:
@@ -79,16 +92,17 @@ def profile_from_dict(data: Any, *, origin: str = "profile") -> CameraModel:
         raise bad("source", f"must be an object, got {_kind(source)}")
     distortion = _field_distortion(data.get("distortion"), bad)
     try:
-        return CameraModel(k=k, a=a, b=b, image_size=size, fx=fx, fy=fy, cx=cx, cy=cy,
-                           alignment=Alignment(scale, offset), name=name, source=dict(source or {}),
-                           distortion=distortion, origin=f"profile:{origin}", focal_log_sd=focal_log_sd,
-                           pitch_deg=pitch)
+        camera = CameraModel(image_size=size, fx=fx, fy=fy, cx=cx, cy=cy, name=name, source=dict(source or {}),
+                             distortion=distortion, origin=f"profile:{origin}", focal_log_sd=focal_log_sd,
+                             pitch_deg=pitch)
     except CameraError as exc:
         raise CameraError(f"{origin}: {exc}") from None
+    return camera, {"k": k, "a": a, "b": b, "alignment.scale": scale, "alignment.offset": offset}
 
 
-def load_profile(path: str | os.PathLike) -> CameraModel:
-    """A camera profile file; CameraError naming the file (and the field) when it cannot be used."""
+def read_profile_file(path: str | os.PathLike) -> tuple[CameraModel, ProfileNumbers]:
+    """A camera profile file's camera and Equation (1) numbers; CameraError naming the file (and the
+    field) when it cannot be used. ``egodist.distance.profiles.load_profile`` makes the profile of them."""
     p = Path(path)
     try:
         # NaN and Infinity parse (a profile's free-form 'source' may hold them, as json.dumps
@@ -99,11 +113,12 @@ def load_profile(path: str | os.PathLike) -> CameraModel:
                  "too-large": f"not a camera profile ({exc})",
                  "not-utf8": f"camera profile is not UTF-8 text ({exc}; save it as UTF-8)"}
         raise CameraError(f"{p}: " + words.get(exc.kind, f"camera profile is not valid JSON ({exc})")) from None
-    return profile_from_dict(data, origin=str(p))
+    return read_profile_dict(data, origin=str(p))
 
-def save_profile(camera: CameraModel, path: str | os.PathLike) -> None:
-    """Write ``camera`` as a profile file (atomically: a reader never sees half a profile)."""
-    atomic_write_text(path, json.dumps(profile_to_dict(camera), indent=2) + "\n")
+
+def write_profile_file(camera: CameraModel, numbers: ProfileNumbers, path: str | os.PathLike) -> None:
+    """Write a profile file (atomically: a reader never sees half a profile)."""
+    atomic_write_text(path, json.dumps(profile_file_dict(camera, numbers), indent=2) + "\n")
 
 
 PROFILE_FIELDS = ("schema", "k", "a", "b", "image_size", "fx", "fy", "cx", "cy", "alignment", "name", "source",
@@ -204,25 +219,6 @@ def _field_size(v: Any, bad: Callable[[str, str], CameraError]) -> tuple[int, in
     return int(v[0]), int(v[1])
 
 
-# The paper's fit (Sec. 5.3-5.4) for the Asus Xtion Pro colour camera at 640x480. The paper gives no
-# intrinsics; the nominal ones below (58 deg HFOV, fx = 570.3 px) are the OpenNI defaults for this
-# sensor and are used only for range and bearing.
-XTION_PRO = CameraModel(
-    k=102.9426,
-    image_size=(640, 480),
-    fx=570.3,
-    fy=570.3,
-    cx=319.5,
-    cy=239.5,
-    name="xtion-pro",
-    origin="builtin:xtion-pro",
-    source={"method": "Pathi et al., Sensors 2019, 19(14):3142, Sec. 5.3: fit of Eq. (1) on 2120 samples",
-            "k_sd": 0.43, "intrinsics": "nominal OpenNI values, not from the paper"},
-)
-
-BUILTIN_CAMERAS: dict[str, CameraModel] = {"xtion-pro": XTION_PRO}
-
-
 # How to give a camera, as every refusal says it.
 NO_CAMERA_HINT = ("give one: --hfov 60 (a usual webcam), --intrinsics FILE (ROS camera_info or OpenCV "
                   "calibration), --fx PIXELS, --profile FILE, or --camera xtion-pro (the paper's camera)")
@@ -237,25 +233,3 @@ def no_camera_message(path: str | os.PathLike[str] | None) -> str:
         return "no camera given, and an image array has no EXIF to take one from: " + api
     return (f"{path}: no camera: the image has no EXIF focal length (FocalLengthIn35mmFilm, or FocalLength with "
             "FocalPlaneXResolution) and none was given: " + api)
-
-
-# What the public API accepts as a camera.
-CameraSpec: TypeAlias = "str | os.PathLike[str] | CameraModel | HfovCamera | dict[str, Any] | None"
-
-
-def resolve_camera(camera: CameraSpec) -> Camera:
-    """A camera from a built-in name, a profile path, a profile dict, a CameraModel or an HfovCamera
-    An HfovCamera stays one: it has no k until ``for_image`` gives it a size. None is refused:
-    egodist never guesses a camera (``"xtion-pro"`` names the paper's camera)."""
-    if camera is None:
-        raise CameraError("no camera given: " + NO_CAMERA_HINT)
-    if isinstance(camera, (CameraModel, HfovCamera)):
-        return camera
-    if isinstance(camera, dict):
-        return profile_from_dict(camera)
-    name = str(camera)
-    if name in BUILTIN_CAMERAS:
-        return BUILTIN_CAMERAS[name]
-    if name.endswith(".json") or os.path.exists(name):
-        return load_profile(name)
-    raise CameraError(f"unknown camera {name!r}: use one of {sorted(BUILTIN_CAMERAS)} or a profile .json file")

@@ -26,7 +26,7 @@ from egodist.camera import (
     HfovCamera,
 )
 from egodist.camera.extrinsics import DEFAULT_BASE_FRAME
-from egodist.camera.profiles import load_profile, resolve_camera
+from egodist.distance.profiles import Profile, load_profile, resolve_camera
 from egodist.pose.base import PoseBackend
 from egodist.pose.spec import BackendSpec, default_threads
 
@@ -189,9 +189,10 @@ def add_camera_arguments(parser: argparse.ArgumentParser) -> None:
                           "equidistant (fisheye, 4)")
 
 
-def camera_from_flags(args: argparse.Namespace) -> CameraModel | None:
+def camera_from_flags(args: argparse.Namespace) -> CameraModel | Profile | None:
     """The camera of --intrinsics or --K (+ --dist), or None when neither is given; CameraError with
-    a clear message when invalid (also --dist without --K)."""
+    a clear message when invalid (also --dist without --K). An egodist profile given as --intrinsics
+    comes with its fitted Equation (1) (a Profile)."""
     K = getattr(args, "K", None)
     dist = getattr(args, "dist", None)
     model = getattr(args, "dist_model", None)
@@ -207,7 +208,10 @@ def camera_from_flags(args: argparse.Namespace) -> CameraModel | None:
         return replace(cam, name="K", distortion=distortion, origin="--K")
     path = getattr(args, "intrinsics", None)
     if path:
-        return intrinsics_from_path(path)
+        camera = intrinsics_from_path(path)
+        if camera.origin is not None and camera.origin.startswith("profile:"):
+            return load_profile(path)  # an egodist profile: its camera with its fitted Equation (1)
+        return camera
     return None
 
 
@@ -230,7 +234,7 @@ def intrinsics_from_path(path: str) -> CameraModel:
     return read_intrinsics(path)
 
 
-def camera_from_args(args: argparse.Namespace) -> Camera | None:
+def camera_from_args(args: argparse.Namespace) -> Camera | Profile | None:
     """The camera the arguments name; CameraError with a clear message when invalid."""
     from_flags = camera_from_flags(args)
     if from_flags is not None:
@@ -366,6 +370,8 @@ def check_scene_arguments(args: argparse.Namespace, camera) -> None:
     """CameraError when the scene cannot be built with these arguments."""
     if args.camera_height is not None and not args.camera_height > 0:
         raise CameraError(f"--camera-height must be > 0 metres, got {args.camera_height}")
+    if isinstance(camera, Profile):
+        camera = camera.camera  # the intrinsics are the camera's, not the profile's Equation (1)
     if getattr(camera, "fx", 1.0) is None:
         raise CameraError(f"camera '{camera.name}' has no intrinsics (fx): floor positions need "
                           "--fx, --hfov or a profile with fx")

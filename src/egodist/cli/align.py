@@ -9,10 +9,11 @@ import os
 
 from egodist.calibration.align import AGAINST, METHODS, aligned_profile, fit_alignment, measured_distances, shortfall
 from egodist.calibration.refusal import Refused
-from egodist.camera import Alignment, CameraError, CameraModel
-from egodist.camera.profiles import load_profile as read_profile
-from egodist.camera.profiles import save_profile
+from egodist.camera import CameraError
 from egodist.cli import _calib
+from egodist.distance.equation1 import Alignment
+from egodist.distance.profiles import Profile, save_profile
+from egodist.distance.profiles import load_profile as read_profile
 from egodist.errors import EXIT_OK, EXIT_USAGE
 from egodist.output.writers import finite_or_none
 
@@ -95,9 +96,9 @@ def run(args) -> int:
     print(f"  true = {fit.scale:.5f}{se(fit.scale_se)} * {args.against} {sign} "
           f"{abs(fit.offset):.5f}{se(fit.offset_se)} m")
     print(f"  r = {fit.r_value:.5f}, residual RMSE {fit.rmse_m:.4f} m")
-    if profile.alignment != Alignment():
-        print(f"  replaces the previous alignment scale {profile.alignment.scale:g}, "
-              f"offset {profile.alignment.offset:g}")
+    previous = profile.equation1.alignment
+    if previous != Alignment():
+        print(f"  replaces the previous alignment scale {previous.scale:g}, offset {previous.offset:g}")
     save_profile(aligned_profile(profile, fit, against=args.against, depth=args.depth, files=samples.files,
                                  date=_calib.today()), out)
     print(f"profile written: {out}")
@@ -111,7 +112,7 @@ def _same_file(a: str, b: str) -> bool:
         return False
 
 
-def load_profile(cmd: str, path: str) -> CameraModel | None:
+def load_profile(cmd: str, path: str) -> Profile | None:
     """The profile, or None after a message naming it: unreadable, not JSON, not UTF-8, nested too
     deeply, wrong types, or non-finite numbers (JSON's NaN / Infinity extensions)."""
     try:
@@ -129,15 +130,16 @@ def load_profile(cmd: str, path: str) -> CameraModel | None:
     except (ValueError, TypeError, KeyError, IndexError, AttributeError, OverflowError) as exc:
         _calib.error(cmd, f"{path}: invalid camera profile ({type(exc).__name__}: {exc})")
         return None
-    numbers = {"k": profile.k, "a": profile.a, "b": profile.b, "alignment.scale": profile.alignment.scale,
-               "alignment.offset": profile.alignment.offset}
+    eq = profile.equation1
+    numbers = {"k": eq.k, "a": eq.a, "b": eq.b, "alignment.scale": eq.alignment.scale,
+               "alignment.offset": eq.alignment.offset}
     bad = [f"{n} = {v!r}" for n, v in numbers.items() if not (isinstance(v, float) and math.isfinite(v))]
-    if bad or not profile.k > 0:
-        _calib.error(cmd, f"{path}: invalid camera profile: {', '.join(bad) or f'k = {profile.k!r}'} "
+    if bad or not eq.k > 0:
+        _calib.error(cmd, f"{path}: invalid camera profile: {', '.join(bad) or f'k = {eq.k!r}'} "
                           "(each must be a finite number, k > 0)")
         return None
     try:
-        json.dumps(finite_or_none(profile.source), allow_nan=False)
+        json.dumps(finite_or_none(profile.camera.source), allow_nan=False)
     except (TypeError, ValueError, RecursionError):
         _calib.error(cmd, f"{path}: invalid camera profile: 'source' holds values that are not JSON")
         return None

@@ -17,9 +17,9 @@ from egodist.calibration.fit import (
     profile_from_fit,
 )
 from egodist.camera import DISTORTION_ALIASES, DISTORTION_MODELS, CameraError, CameraModel
-from egodist.camera.profiles import BUILTIN_CAMERAS, save_profile
 from egodist.cli import _calib
 from egodist.cli._args import camera_from_flags, dist_values, k_values
+from egodist.distance.profiles import BUILTIN_CAMERAS, camera_part, save_profile
 from egodist.errors import EXIT_OK, EXIT_USAGE
 
 EPILOG = """examples:
@@ -106,10 +106,12 @@ def format_result(r) -> str:
 def _intrinsics_camera(args) -> CameraModel:
     """The camera of --intrinsics (a built-in name, or any file camera_from_flags reads) or --K."""
     if args.intrinsics in BUILTIN_CAMERAS:
-        return BUILTIN_CAMERAS[args.intrinsics]
+        return BUILTIN_CAMERAS[args.intrinsics].camera
     camera = camera_from_flags(args)
     assert camera is not None
-    return camera
+    part = camera_part(camera)
+    assert isinstance(part, CameraModel)
+    return part
 
 
 def run(args) -> int:

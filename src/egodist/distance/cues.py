@@ -13,8 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from egodist.camera import EAR_TORSO_LENGTH_M, CameraModel
+from egodist.camera import EAR_TORSO_LENGTH_M, CameraError, CameraModel
 from egodist.distance import priors as P
+from egodist.distance.equation1 import Equation1
 from egodist.distance.measure import DEFAULT_MIN_SCORE, best_ear
 from egodist.distance.posture import LEG_CUES, TORSO_CUES, PostureResult
 from egodist.pose.base import KP, Pose
@@ -43,9 +44,15 @@ class Cue:
     depth_shift_m: float = 0.0  # how much deeper the torso point is than the segment (a seated person's shank)
 
 
-def focal_lengths(camera: CameraModel) -> tuple[float, float]:
-    """Focal lengths; a fitted profile without intrinsics gets fx = k / L (the paper's pinhole relation)."""
-    fx = camera.fx if camera.fx is not None else camera.k / EAR_TORSO_LENGTH_M
+def focal_lengths(camera: CameraModel, equation1: Equation1 | None = None) -> tuple[float, float]:
+    """Focal lengths; a fitted profile without intrinsics gets fx = k / L from its ``equation1`` (the
+    paper's pinhole relation)."""
+    if camera.fx is not None:
+        fx = camera.fx
+    elif equation1 is not None:
+        fx = equation1.k / EAR_TORSO_LENGTH_M
+    else:
+        raise CameraError(f"camera '{camera.name}' has no focal length (fx) and no Equation (1) k")
     fy = camera.fy if camera.fy is not None else fx
     return float(fx), float(fy)
 

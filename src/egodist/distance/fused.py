@@ -41,6 +41,7 @@ from egodist.distance.cues import (
     measure_cues,
     pose_noise_px,
 )
+from egodist.distance.equation1 import Equation1
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.intervals import Interval, linear_sd_m
 from egodist.distance.measure import DEFAULT_MIN_SCORE, measure_ear_torso, torso_point
@@ -134,14 +135,16 @@ WRONG_HALF_WIDTH = 2.0
 
 def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, *,
          noise_scale: float = NOISE_SCALE, population: Population = ADULTS,
-         leg_allowance: float = P.LEG_ALLOWANCE_LOG) -> tuple[Fusion | None, list[Cue]]:
+         leg_allowance: float = P.LEG_ALLOWANCE_LOG,
+         equation1: Equation1 | None = None) -> tuple[Fusion | None, list[Cue]]:
     """(Fusion, cues) for one pose, or (None, cues) when no cue can be measured (or the posture
     refuses every one).
 
     With the camera's pitch known the cues are measured in the level view (egodist.distance.pitch) and
     every depth is the torso point's; the posture (egodist.distance.posture) gates the cues.
-    ``leg_allowance``: the leg cues' allowance for legs as real scenes show them (priors.LEG_ALLOWANCE_LOG)."""
-    fx, fy = focal_lengths(camera)
+    ``leg_allowance``: the leg cues' allowance for legs as real scenes show them (priors.LEG_ALLOWANCE_LOG).
+    ``equation1``: a fitted profile's, for the focal length of a camera without intrinsics (fx = k / L)."""
+    fx, fy = focal_lengths(camera, equation1)
     level = level_view(pose, camera, fx, fy, min_score)
     seen = pose if level is None else level.pose
     # The rough depth only sets the noise the posture is read against: the standing lengths, as before
@@ -228,12 +231,13 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
                   None if level is None else level.pitch_deg), cues
 
 
-def fused_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE) -> DistanceEstimate:
+def fused_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, *,
+                   equation1: Equation1 | None = None) -> DistanceEstimate:
     """METHODS["fused"]: the depth from all segment cues, with per-cue details in ``cues``."""
     m = measure_ear_torso(pose, min_score)
     # The paper's measurement and torso point (OpenPose's Neck when given) are reported as they are.
     est = DistanceEstimate.measured(m.value, None if m.ok else torso_point(pose, min_score, fallback=True))
-    fusion, cues = fuse(pose, camera, min_score)
+    fusion, cues = fuse(pose, camera, min_score, equation1=equation1)
     if fusion is None:
         if any(c.refused for c in cues):
             return est.refused("every measurable body segment refused: " + "; ".join(

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Literal, get_args
+from typing import Literal, Protocol, get_args
 
 from egodist.camera import CameraModel
 from egodist.distance import priors
+from egodist.distance.equation1 import Equation1
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.fused import fused_distance
 from egodist.distance.intervals import log_sd_of_cv
@@ -15,7 +15,15 @@ from egodist.distance.torso import torso_distance
 from egodist.pose.base import Pose
 
 Method = Literal["fused", "paper", "torso"]
-MethodFn = Callable[[Pose, CameraModel, float], DistanceEstimate]
+
+
+class MethodFn(Protocol):
+    """A method: (pose, camera, min_score, equation1=...) -> DistanceEstimate. ``equation1``: the
+    profile's Equation (1) at the camera's size (None: k = fx * L from the camera)."""
+
+    def __call__(self, pose: Pose, camera: CameraModel, min_score: float = ..., *,
+                 equation1: Equation1 | None = None) -> DistanceEstimate: ...
+
 
 METHODS: dict[Method, MethodFn] = {"paper": paper_distance, "fused": fused_distance, "torso": torso_distance}
 METHOD_NAMES: tuple[Method, ...] = get_args(Method)

@@ -8,6 +8,7 @@ import numpy as np
 
 from egodist.camera import EAR_TORSO_LENGTH_M, EAR_TORSO_LENGTH_SD_M, CameraModel
 from egodist.distance.cues import focal_lengths, pose_noise_px
+from egodist.distance.equation1 import Equation1, equation1_of
 from egodist.distance.estimate import DistanceEstimate
 from egodist.distance.intervals import log_intervals, log_sd_of_cv, upper_sd_m
 from egodist.distance.measure import DEFAULT_MIN_SCORE, measure_ear_torso
@@ -41,9 +42,9 @@ _YAW = np.linspace(-math.pi / 2, math.pi / 2, 2001)
 VIEW_LOG_MEAN = float(np.mean(np.log(np.hypot(1.0, EAR_LATERAL_OFFSET_M / EAR_TORSO_M * np.cos(_YAW)))))
 
 
-def _d_et_noise_px(et, depth: float, camera: CameraModel, pose: Pose) -> float:
+def _d_et_noise_px(et, depth: float, camera: CameraModel, pose: Pose, equation1: Equation1) -> float:
     """SD (pixels) of D_et from the ear's and the torso point's noise along the ear-torso line."""
-    fx, fy = focal_lengths(camera)
+    fx, fy = focal_lengths(camera, equation1)
     sd = pose_noise_px(pose, depth, math.sqrt(fx * fy), camera.image_size)
     ear = sd[KP[f"{et.ear_side}_ear"]]
     shoulders = sd[[KP["left_shoulder"], KP["right_shoulder"]]]
@@ -54,30 +55,27 @@ def _d_et_noise_px(et, depth: float, camera: CameraModel, pose: Pose) -> float:
 
 
 def paper_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, *,
-                   noise_scale: float | None = None) -> DistanceEstimate:
+                   noise_scale: float | None = None, equation1: Equation1 | None = None) -> DistanceEstimate:
     """The paper's cue: depth from Equation (1) inverted, with a body-size + keypoint-noise error bar.
-    ``noise_scale``: factor on the keypoint noise (default ``PAPER_NOISE_SCALE``)."""
+    ``equation1``: its parameters at the camera's image size (a profile's fit); None: k = fx * L from
+    the camera (CameraError when it has no fx). ``noise_scale``: factor on the keypoint noise
+    (default ``PAPER_NOISE_SCALE``)."""
     m = measure_ear_torso(pose, min_score)
     if m.value is None:
         return DistanceEstimate(reason=m.reason)
     et = m.value
     est = DistanceEstimate.measured(et)
-    depth = camera.depth(et.d_et_px, aligned=False)
+    eq = equation1_of(camera, equation1)
+    depth = eq.depth(et.d_et_px, aligned=False)
     if not math.isfinite(depth) or depth <= 0:
-        return est.refused(f"D_et = {et.d_et_px:.1f} px is at or below the profile's a = {camera.a:.1f} px")
+        return est.refused(f"D_et = {et.d_et_px:.1f} px is at or below the profile's a = {eq.a:.1f} px")
     # Body size, the view and the two keypoints' noise are independent relative errors.
     scale = PAPER_NOISE_SCALE if noise_scale is None else noise_scale
-    noise_px = max(scale * _d_et_noise_px(et, depth, camera, pose), math.sqrt(2) * KEYPOINT_SD_PX)
+    noise_px = max(scale * _d_et_noise_px(et, depth, camera, pose, eq), math.sqrt(2) * KEYPOINT_SD_PX)
     keypoints = log_sd_of_cv(noise_px / et.d_et_px)
     systematic = math.hypot(PAPER_SYSTEMATIC_LOG_SD, camera.focal_log_sd)
     log_sd = math.sqrt(systematic ** 2 + VIEW_LOG_SD ** 2 + keypoints ** 2)
-    centre = depth * math.exp(VIEW_LOG_MEAN) if k_from_focal_length(camera) else depth
+    centre = depth * math.exp(VIEW_LOG_MEAN) if eq.from_focal_length_of(camera) else depth
     return est.with_depth(depth, upper_sd_m(depth, log_sd), *log_intervals(centre, log_sd),
                           systematic_log_sd=systematic)
 
-
-def k_from_focal_length(camera: CameraModel) -> bool:
-    """Whether the camera's k is fx times the vertical ear-torso length (intrinsics, EXIF, --fx,
-    camera_info), not a fit of Equation 1 to people (a fitted profile, the paper's own camera)."""
-    return camera.fx is not None and camera.a == 0 and camera.b == 0 and \
-        math.isclose(camera.k, camera.fx * EAR_TORSO_LENGTH_M, rel_tol=1e-6)

@@ -18,7 +18,7 @@ import numpy as np
 import egodist.scene.groups as G
 from egodist.camera import CameraModel
 from egodist.camera.frames import camera_to_floor
-from egodist.camera.profiles import CameraSpec, resolve_camera
+from egodist.distance.profiles import CameraSpec, camera_part, resolve_camera
 from egodist.pose.undistort import undistort_pose
 from egodist.results import ImageResult, PersonDistance, rounded
 from egodist.scene.orientation import estimate_orientation
@@ -286,7 +286,7 @@ def build_scene(
             raise ValueError(f"{result.path}: the result has no camera (an error result?): give one")
         cam = result.camera
     else:
-        spec = resolve_camera(camera)
+        spec = camera_part(resolve_camera(camera))
         if result.width and result.height:
             cam = spec.for_image(result.width, result.height)
         elif isinstance(spec, CameraModel):
