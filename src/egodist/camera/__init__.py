@@ -6,8 +6,9 @@
 - ``frames``: coordinate frames (the optical frame, REP 103's floor frame, the pitch between them).
 - ``extrinsics``: where the camera is on the robot (TF), its pitch, and the one precedence for it.
 - ``files``: camera files egodist reads (ROS camera_info YAML, OpenCV calibration).
-- ``profiles``: egodist's own camera profiles (``egodist fit``), the built-in cameras, and which
-  camera a command uses.
+- ``profiles``: the schema of egodist's own camera profile files (``egodist fit``) and its field checks;
+  a profile (the camera with its fitted Equation (1)), the built-in cameras and ``resolve_camera`` are
+  egodist.distance.profiles.
 - ``exif``: a photo's own camera, from its EXIF focal length.
 
 ``from egodist.camera import CameraModel, CameraError, ...`` gives the model's names.
