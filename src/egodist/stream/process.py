@@ -1,13 +1,13 @@
 """The per-frame pipeline: pose -> distance -> tracking -> smoothing -> the scene, and its JSON Lines record.
 
-``Pipeline`` (``StreamProcessor`` is its old name) is what ``egodist run``, ``egodist ros`` and the
-benchmarks call per frame (``process``), and ``egodist estimate`` and ``scene`` and their batch workers per
-still image (``process_still``: no tracking, the scene of that image alone). It resolves the frame's camera and pitch once (the estimator's one
-precedence, egodist.estimator.Estimator.camera_for: the user's camera, else the source's for this
-frame, else EXIF, else refusal; the pitch by egodist.camera.extrinsics.camera_pitch_deg), measures each person
-once (PersonDistance: undistorted keypoints, cues, distance, the torso's ray), tracks and smooths them,
-and with ``SceneSettings`` builds the frame's scene from the smoothed people. ``FrameResult`` carries all
-of it (``camera``, ``scene``); its ``record()`` writes it, and the outputs only translate it.
+``Pipeline`` (``StreamProcessor`` is its old name) is what ``egodist run``, ``egodist ros`` and the benchmarks
+call per frame (``process``), and ``egodist estimate`` and ``scene`` and their batch workers per still image
+(``process_still``: no tracking, the scene of that image alone). It resolves the frame's camera and pitch once
+(the estimator's one precedence, egodist.estimator.Estimator.camera_for: the user's camera, else the source's
+for this frame, else EXIF, else refusal; the pitch by egodist.camera.extrinsics.camera_pitch_deg), measures
+each person once (PersonDistance: undistorted keypoints, cues, distance, the torso's ray), tracks and smooths
+them, and with ``SceneSettings`` builds the frame's scene from the smoothed people. ``FrameResult`` carries
+all of it (``camera``, ``scene``); its ``record()`` writes it, and the outputs only translate it.
 
 The record is ``ImageResult.to_dict()`` (schema egodist.estimate/1, raw per-frame values untouched)
 plus: ``frame``, ``timestamp_s``, ``source_time_s`` (the source's own clock: media position, capture
