@@ -4,7 +4,9 @@ end-to-end time to bare pose inference on the same frames, in one run.
 The video is made from a real photo (skimage's astronaut; two people: one walking away, one
 coming closer and crossing) so it needs no data. End to end = the reader thread decoding the mp4,
 MoveNet, the ear-torso measurement, ByteTrack, the Kalman smoother and the JSON Lines log
-(flushed per frame); bare = MoveNet alone on the already-decoded frames.
+(flushed per frame); bare = MoveNet alone on the already-decoded frames. extra_cpu_ms: the CPU the
+work around the model costs per frame, from the processing thread's CPU clock (less noisy on a shared
+machine than the ratio of wall times).
 
     PYTHONPATH=src python benchmarks/stream.py [--frames 300] [--sizes 384 256] [--video-out]
 """
@@ -75,19 +77,50 @@ def bare(backend, frames) -> tuple[float, float]:
     return time.perf_counter() - t, found / len(frames)
 
 
+class ThreadCpu:
+    """A pose backend that adds up the CPU time its calling thread spends in the model."""
+
+    def __init__(self, backend):
+        self.backend, self.name, self.cpu_s = backend, backend.name, 0.0
+
+    def __call__(self, image):
+        t = time.thread_time()
+        try:
+            return self.backend(image)
+        finally:
+            self.cpu_s += time.thread_time() - t
+
+
 def end_to_end(backend, video: Path, out_dir: Path, video_out: bool):
-    proc = Pipeline(Estimator("xtion-pro", backend), PersonTracker(frame_rate=30))
+    """(RunStats, share of people with a distance, CPU ms per frame of the work around the model: the
+    processing thread's CPU in Pipeline.process and the sink, less its CPU inside the model's call;
+    the reader thread's decoding and the model's own threads are not in it)."""
+    model = ThreadCpu(backend)
+    proc = Pipeline(Estimator("xtion-pro", model), PersonTracker(frame_rate=30))
     log = JsonlLog(out_dir / "run.jsonl")
     vid = VideoOut(out_dir / "run.mp4", 30) if video_out else None
     dist = [0, 0]
+    cpu = [0.0]
+    process = proc.process
+
+    def timed_process(frame, dropped=0):
+        t = time.thread_time()
+        try:
+            return process(frame, dropped)
+        finally:
+            cpu[0] += time.thread_time() - t
+
+    proc.process = timed_process  # type: ignore[method-assign]
 
     def sink(fr):
+        t = time.thread_time()
         log.write(fr.record())
         n = sum(p.depth_m is not None for p in fr.result.people)
         dist[0] += n
         dist[1] += 2
         if vid is not None:
             vid.write(draw_frame(fr))
+        cpu[0] += time.thread_time() - t
 
     try:
         stats = run_stream(VideoFile(video), proc, [sink], report=lambda m: None)
@@ -95,7 +128,7 @@ def end_to_end(backend, video: Path, out_dir: Path, video_out: bool):
         log.close()
         if vid:
             vid.close()
-    return stats, dist[0] / dist[1]
+    return stats, dist[0] / dist[1], 1000 * (cpu[0] - model.cpu_s) / max(stats.frames, 1)
 
 
 class PacedCamera:
@@ -228,7 +261,7 @@ def main() -> None:
         print(f"# video: {args.frames} frames 640x480 mp4v, two people "
               f"(astronaut photo scaled 0.8->0.25 and 0.3->0.55)")
         print("input  bare_ms/frame  e2e_fps  ratio  ratio_in_run  p50_ms  p95_ms  "
-              "frames_with_person  people_with_distance  extra")
+              "frames_with_person  people_with_distance  extra_cpu_ms  extra")
         for size in args.sizes:
             backend = MoveNet(input_size=size)
             for f in frames[:10]:
@@ -241,11 +274,12 @@ def main() -> None:
                     runs_e.append(end_to_end(backend, video, tmp, vo))
                     assert runs_e[-1][0].frames == len(frames), runs_e[-1][0].error
                 b_s, found = min(runs_b)
-                stats, with_d = min(runs_e, key=lambda r: r[0].wall_s)
+                stats, with_d, _ = min(runs_e, key=lambda r: r[0].wall_s)
+                extra_cpu = min(r[2] for r in runs_e)
                 print(f"{size:>5}  {1000 * b_s / len(frames):>13.1f}  {stats.fps:>7.1f}  {stats.wall_s / b_s:>5.3f}  "
                       f"{stats.wall_s / stats.pose_s:>12.3f}  "
                       f"{stats.percentile_ms(50, 'service'):>6.1f}  {stats.percentile_ms(95, 'service'):>6.1f}  "
-                      f"{found:>18.2f}  {with_d:>20.2f}  {'+ annotated mp4' if vo else ''}")
+                      f"{found:>18.2f}  {with_d:>20.2f}  {extra_cpu:>12.2f}  {'+ annotated mp4' if vo else ''}")
         if args.live_fps:
             from egodist.stream.keyframes import KeyFrames
 
@@ -273,6 +307,8 @@ def main() -> None:
     print("# ratio = end-to-end wall time / bare pose inference time on the same frames (target <= 1.10);")
     print("# ratio_in_run = end-to-end wall time / the pose model's own time inside that run (same load)")
     print("# p50/p95 = per-frame latency from the model taking the frame to its JSON line being flushed")
+    print("# extra_cpu_ms = CPU ms per frame of the work around the model (distance, tracking, smoothing, the "
+          "record and its JSON line): the processing thread's CPU outside the model's call, least of the runs")
 
 
 if __name__ == "__main__":
