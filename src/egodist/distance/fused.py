@@ -75,17 +75,24 @@ class Fusion:
     pitch_deg: float | None = None  # the camera pitch the cues were measured with (level view), if known
 
 
-def _emg_pdf(r: np.ndarray, sd: np.ndarray, scale: float) -> np.ndarray:
+def _emg_pdf(r: np.ndarray, sd: np.ndarray, scale: float, gauss: np.ndarray | None = None) -> np.ndarray:
     """Density of r = f + e, f ~ Exponential(scale) >= 0 (foreshortening), e ~ N(0, sd^2).
 
     0.5 lam exp(lam^2 sd^2 / 2 - lam r) erfc(a), a = (lam sd^2 - r) / (sd sqrt 2); for a >= 0 the same
-    as 0.5 lam exp(-r^2 / 2 sd^2) erfcx(a), which does not overflow when r is far on the near side."""
+    as 0.5 lam exp(-r^2 / 2 sd^2) erfcx(a), which does not overflow when r is far on the near side.
+    Each form is computed only where it is the one used. ``gauss``: exp(-r^2 / 2 sd^2), when the
+    caller has it already."""
     lam = 1.0 / scale
     arg = (lam * sd * sd - r) / (sd * math.sqrt(2.0))
+    near = arg >= 0
+    far = ~near
+    if gauss is None:
+        gauss = np.exp(-0.5 * (r / sd) ** 2)
+    out = np.empty(arg.shape)
     with np.errstate(over="ignore", invalid="ignore", under="ignore"):
-        near = 0.5 * lam * np.exp(-0.5 * (r / sd) ** 2) * erfcx(np.maximum(arg, 0.0))
-        far = 0.5 * lam * np.exp(0.5 * lam * lam * sd * sd - lam * r) * erfc(np.minimum(arg, 0.0))
-    return np.where(arg >= 0, near, far)
+        out[near] = 0.5 * lam * gauss[near] * erfcx(arg[near])
+        out[far] = 0.5 * lam * np.exp((0.5 * lam * lam * sd * sd - lam * r)[far]) * erfc(arg[far])
+    return out
 
 
 def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004,
@@ -103,12 +110,15 @@ def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004,
     sd = np.asarray(sd, float)
     lo, hi = y.min() - 1.5, y.max() + 1.5
     x = np.arange(lo, hi, grid_step)
-    r = y[None, :] - x[:, None]  # cue minus candidate: > 0 means the cue says farther
-    clean = (1 - P_SHORT - P_WRONG) * np.exp(-0.5 * (r / sd) ** 2) / (sd * math.sqrt(2 * math.pi))
-    short = P_SHORT * _emg_pdf(r, sd[None, :], SHORT_SCALE)
+    # One row per cue, one column per candidate (numpy is fastest along the long grid axis).
+    r = y[:, None] - x[None, :]  # cue minus candidate: > 0 means the cue says farther
+    sdc = sd[:, None]
+    gauss = np.exp(-0.5 * (r / sdc) ** 2)
+    clean = (1 - P_SHORT - P_WRONG) * gauss / (sdc * math.sqrt(2 * math.pi))
+    short = P_SHORT * _emg_pdf(r, sdc, SHORT_SCALE, gauss)
     wrong = P_WRONG / (2 * WRONG_HALF_WIDTH)
     like = clean + short + wrong
-    logpost = np.log(like).sum(axis=1)
+    logpost = np.log(like).sum(axis=0)  # at most six cues: numpy adds them in order, either way round
     post = np.exp(logpost - logpost.max())
     # Shared body size: every cue scales together, so it widens the posterior without moving it.
     if size_log_sd > 0:
@@ -117,11 +127,10 @@ def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004,
     cdf = np.cumsum(post)
     cdf /= cdf[-1]
     edges = x + grid_step / 2  # cdf[i] is the mass of the bins up to x[i], i.e. to its right edge
-    q = lambda p: float(np.interp(p, cdf, edges))  # noqa: E731
-    med = q(0.5)
+    med, lo68, hi68, lo95, hi95 = (float(v) for v in np.interp([0.5, 0.1587, 0.8413, 0.025, 0.975], cdf, edges))
     i = int(np.argmin(np.abs(x - med)))
-    p_clean = clean[i] / like[i]
-    return med, (q(0.1587), q(0.8413)), (q(0.025), q(0.975)), p_clean
+    p_clean = clean[:, i] / like[:, i]
+    return med, (lo68, hi68), (lo95, hi95), p_clean
 
 
 # Priors of the mixture (physical guesses, not fitted to the benchmark): one cue in five is
