@@ -300,6 +300,8 @@ def finite_tree(obj: Any) -> Any:
     """``obj`` (dicts, lists, numbers) with every non-finite float as None: JSON has no NaN."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
+    if obj is None or isinstance(obj, (str, int)):  # ints and bools included: nothing to replace
+        return obj
     if isinstance(obj, dict):
         return {k: finite_tree(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):

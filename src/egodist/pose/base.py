@@ -96,10 +96,12 @@ class Pose:
 
     def to_dict(self) -> dict:
         kps = {}
-        for i, name in enumerate(COCO17):
-            if np.isfinite(self.keypoints[i]).all() and self.scores[i] > 0:
-                kps[name] = [round(float(self.keypoints[i, 0]), 2), round(float(self.keypoints[i, 1]), 2),
-                             round(float(self.scores[i]), 4)]
+        xy, scores = np.asarray(self.keypoints, dtype=float), np.asarray(self.scores, dtype=float)
+        shown = np.isfinite(xy).all(axis=1) & (scores > 0)
+        points, confidences = xy.tolist(), scores.tolist()  # Python floats: rounded one by one below
+        for i in np.flatnonzero(shown).tolist():
+            (x, y), s = points[i], confidences[i]
+            kps[COCO17[i]] = [round(x, 2), round(y, 2), round(s, 4)]
         for name, (x, y, s) in self.extra.items():
             if np.isfinite([x, y, s]).all() and s > 0:  # as for COCO points: absent or unusable left out
                 kps[name] = [round(float(x), 2), round(float(y), 2), round(float(s), 4)]
