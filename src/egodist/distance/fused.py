@@ -133,6 +133,16 @@ def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004,
     return med, (lo68, hi68), (lo95, hi95), p_clean
 
 
+def _median(values: list[float]) -> float:
+    """np.median of a few numbers (NaN if any is NaN), without its overhead: the middle one, or the
+    mean of the middle two."""
+    if any(math.isnan(v) for v in values):
+        return math.nan
+    v = sorted(values)
+    n = len(v)
+    return float(v[n // 2]) if n % 2 else (v[n // 2 - 1] + v[n // 2]) / 2
+
+
 # Priors of the mixture (physical guesses, not fitted to the benchmark): one cue in five is
 # shortened, by 25% on average when it is; one in twenty is wrong.
 P_SHORT = 0.2
@@ -160,7 +170,7 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
         return None, cues
     f = math.sqrt(fx * fy)
     # The posture, read against the keypoint noise expected at the cues' depth.
-    rough = float(np.median([c.length_m * focal_along(c.direction, fx, fy) / c.length_px for c in cues]))
+    rough = _median([c.length_m * focal_along(c.direction, fx, fy) / c.length_px for c in cues])
     rough_noise = pose_noise_px(seen, rough, f, camera.image_size)
     posture = classify(seen, min_score, rough_noise)
     # The legs' choice of sides and the standing height's check need the noise: measure again.
@@ -181,7 +191,7 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
         return None, cues
     u, y = u - moved, y + moved
     view = np.log([c.length_m / P.PRIORS[c.name].length_m for c in cues])  # 2D ear-torso: lateral offset
-    z0 = math.exp(float(np.median(y[keep])))
+    z0 = math.exp(_median(y[keep].tolist()))
     # Per-cue spread beyond keypoint noise: a view's or a bent torso's (extra_log_sd, changes as the
     # person moves), and a segment that may lie off the torso point's depth (depth_offset_m relative
     # to the depth: a seated person's legs stay where they are, so it counts as systematic).

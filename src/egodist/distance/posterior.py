@@ -58,15 +58,16 @@ class LogDepthPosterior:
             return np.full(ps.shape, math.nan)  # degenerate keypoints: the caller reports no distance
         lo, hi = float(np.min(self.means - 9 * sd)), float(np.max(self.means + 9 * sd))
         x = np.clip(self.mean + math.sqrt(self.variance) * ndtri(ps), lo, hi)
-        for _ in range(20):
-            z = (x[:, None] - self.means) / sd
-            f = ndtr(z) @ self.weights - ps
-            dens = (np.exp(-0.5 * z * z) / (sd * SQRT_2PI)) @ self.weights
-            with np.errstate(divide="ignore", invalid="ignore"):
+        norm = sd * SQRT_2PI
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for _ in range(20):
+                z = (x[:, None] - self.means) / sd
+                f = ndtr(z) @ self.weights - ps
+                dens = (np.exp(-0.5 * z * z) / norm) @ self.weights
                 step = f / dens
-            x = np.clip(x - step, lo, hi)
-            if np.all(np.abs(step) < 1e-10):
-                break
+                x = np.clip(x - step, lo, hi)
+                if np.all(np.abs(step) < 1e-10):
+                    break
         for i in np.flatnonzero(~np.isfinite(x) | (np.abs(ndtr((x[:, None] - self.means) / sd) @ self.weights
                                                           - ps) > 1e-9)):
             x[i] = brentq(lambda v, p=ps[i]: self.cdf(v) - p, lo, hi, xtol=1e-12)
