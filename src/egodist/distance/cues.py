@@ -54,13 +54,23 @@ class _Points:
     def __init__(self, pose: Pose, min_score: float):
         self.xy = np.asarray(pose.keypoints, dtype=float)
         self.ok = pose.visible(min_score)
+        self._mids: dict[tuple[int, ...], np.ndarray] = {}
 
     def has(self, *names: str) -> bool:
         return all(self.ok[KP[n]] for n in names)
 
     def mid(self, idx: tuple[int, ...]) -> np.ndarray:
-        # sum / n is what mean computes, without its overhead (this runs ~25 times per pose).
-        return self.xy[list(idx)].sum(axis=0) / len(idx)
+        """The mean of the points ``idx``, each set computed once per pose (asked ~25 times; the
+        arrays are shared, never changed). sum / n is what mean computes, and for two points the sum
+        is a + b: the same numbers without the overhead."""
+        m = self._mids.get(idx)
+        if m is None:
+            if len(idx) == 2:
+                m = (self.xy[idx[0]] + self.xy[idx[1]]) / 2
+            else:
+                m = self.xy[list(idx)].sum(axis=0) / len(idx)
+            self._mids[idx] = m
+        return m
 
     def pair(self, left: str, right: str) -> tuple[int, ...] | None:
         """Both sides when both are seen, else the one seen."""
