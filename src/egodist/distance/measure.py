@@ -77,7 +77,7 @@ def torso_point(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, *, fallback: b
     for left, right in pairs:
         seen = [KP[n] for n in (left, right) if ok[KP[n]]]
         if len(seen) == 2 or (seen and fallback):
-            mid = xy[seen].mean(axis=0)
+            mid = xy[seen].sum(axis=0) / len(seen)  # what mean computes, without its overhead
             part = left.split("_")[1]
             source = "shoulder_midpoint" if part == "shoulder" and len(seen) == 2 else part
             return TorsoPoint((float(mid[0]), float(mid[1])), float(min(pose.scores[i] for i in seen)), source)

@@ -120,7 +120,8 @@ def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, noise_px: np.ndar
         seen = [KP[n] for n in names if ok[KP[n]]]
         if not seen:
             return None
-        return xy[seen].mean(axis=0), float(np.sqrt(np.sum(sdk[seen] ** 2)) / len(seen))
+        # sum / n: what mean computes, without its overhead
+        return xy[seen].sum(axis=0) / len(seen), float(np.sqrt(np.sum(sdk[seen] ** 2)) / len(seen))
 
     shm, hipm = mid("left_shoulder", "right_shoulder"), mid("left_hip", "right_hip")
     if shm is None or hipm is None:
@@ -189,10 +190,10 @@ def classify(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, noise_px: np.ndar
                     g[a] += shank_v / n2
                 legs.append(((n1 + n2) / leg_m, g / leg_m))
     # Both straight legs' mean scale (the longer one alone would be biased long by the noise).
-    ratio = None if not legs else (torso_px / torso_m) / float(np.mean([g[0] for g in legs]))
+    leg_scale = float(np.mean([g[0] for g in legs])) if legs else None
+    ratio = None if leg_scale is None else (torso_px / torso_m) / leg_scale
     s_ratio = 0.0
-    if ratio is not None:
-        leg_scale = float(np.mean([g[0] for g in legs]))
+    if ratio is not None and leg_scale is not None:
         g_log = grad_t / torso_px - sum(g[1] for g in legs) / len(legs) / leg_scale  # d log(ratio)
         s_ratio = ratio * sd_of(g_log)
     evidence: dict[str, float | None] = {
