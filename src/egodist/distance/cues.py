@@ -123,7 +123,7 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: Post
         n = float(np.hypot(*v))
         if n >= 1.0:
             axis = v / n
-    ear = best_ear(pose, min_score)
+    ear = best_ear(pose, min_score, pts.ok)
     if ear is not None and shoulders:
         # One shoulder seen means a profile view, where both shoulders project to about one place.
         one = "" if len(shoulders) == 2 else ", one shoulder"

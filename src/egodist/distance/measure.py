@@ -55,22 +55,25 @@ class TorsoPoint:
     source: str  # neck | shoulder_midpoint | shoulder | hip | box
 
 
-def best_ear(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> int | None:
-    """COCO-17 index of the more confident visible ear (the right one on an exact tie), or None."""
-    ok = pose.visible(min_score)
+def best_ear(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, visible: np.ndarray | None = None) -> int | None:
+    """COCO-17 index of the more confident visible ear (the right one on an exact tie), or None.
+    ``visible``: ``pose.visible(min_score)`` when the caller has it."""
+    ok = pose.visible(min_score) if visible is None else visible
     seen = [KP[n] for n in ("left_ear", "right_ear") if ok[KP[n]]]
     return max(seen, key=lambda i: (float(pose.scores[i]), i)) if seen else None
 
 
-def torso_point(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, *, fallback: bool = False) -> TorsoPoint | None:
+def torso_point(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, *, fallback: bool = False,
+                visible: np.ndarray | None = None) -> TorsoPoint | None:
     """The torso point: OpenPose's Neck, else the midpoint of both shoulders (the paper's point).
 
     With ``fallback`` (a place for range and bearing when the paper's point is missing): one
-    shoulder, else the hips' midpoint (or the one hip seen), else 30% down the person's box."""
+    shoulder, else the hips' midpoint (or the one hip seen), else 30% down the person's box.
+    ``visible``: ``pose.visible(min_score)`` when the caller has it."""
     neck, s_neck = pose.point("neck")
     if s_neck >= min_score and np.isfinite(neck).all():
         return TorsoPoint((float(neck[0]), float(neck[1])), s_neck, "neck")
-    ok = pose.visible(min_score)
+    ok = pose.visible(min_score) if visible is None else visible
     xy = np.asarray(pose.keypoints, dtype=float)
     pairs = (("left_shoulder", "right_shoulder"), ("left_hip", "right_hip")) if fallback else \
         (("left_shoulder", "right_shoulder"),)
@@ -89,8 +92,9 @@ def torso_point(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, *, fallback: b
 
 def measure_ear_torso(pose: Pose, min_score: float = DEFAULT_MIN_SCORE) -> Measurement:
     """D_et for one pose; a reason instead when an ear or the torso point is missing."""
-    ear = best_ear(pose, min_score)
-    torso = torso_point(pose, min_score)
+    ok = pose.visible(min_score)
+    ear = best_ear(pose, min_score, ok)
+    torso = torso_point(pose, min_score, visible=ok)
     if ear is None and torso is None:
         return Measurement(None, "no ear and no torso point detected")
     if ear is None:
