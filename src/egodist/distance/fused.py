@@ -201,9 +201,11 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     own = np.array([population.own_log_sd(c.name) for c in cues])
     raw = cue_covariance(cues, sd_kp) * noise_scale ** 2
 
+    extra_var, own_var, offset_var = np.diag(extra ** 2), own ** 2, offset ** 2  # the same in both spreads
+
     def spread(long_by: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        noise = raw * np.outer(long_by, long_by) + np.diag(extra ** 2)
-        return noise, np.sqrt(np.diag(noise) + own ** 2 + offset ** 2)
+        noise = raw * np.outer(long_by, long_by) + extra_var
+        return noise, np.sqrt(np.diag(noise) + own_var + offset_var)
 
     # 1. The robust check: each cue against the others, with its own proportion's spread. Keypoint
     # noise is relative to a segment's image length, and a length that noise made long would also
@@ -259,10 +261,11 @@ def fused_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
                 f"{c.name} {c.refused}" for c in cues if c.refused))
         return est.refused("no body segment measurable (need an ear and both shoulders, or shoulders and hips, "
                            "or a leg)")
+    y, sd, p_clean = fusion.y.tolist(), fusion.sd.tolist(), fusion.weights.tolist()
     details = tuple({
         "cue": c.name, "length_px": round(c.length_px, 2), "prior_m": round(c.length_m, 4),
-        "depth_m": round(math.exp(fusion.y[i]), 3), "log_sd": round(float(fusion.sd[i]), 4),
-        "p_clean": round(float(fusion.weights[i]), 3), "used": i in fusion.used,
+        "depth_m": round(math.exp(y[i]), 3), "log_sd": round(sd[i], 4),
+        "p_clean": round(p_clean[i], 3), "used": i in fusion.used,
         **({"rejected": fusion.rejected[i]} if i in fusion.rejected else {}),
         **({"note": c.note} if c.note else {}),
     } for i, c in enumerate(cues))
