@@ -76,17 +76,24 @@ class Fusion:
     pitch_deg: float | None = None  # the camera pitch the cues were measured with (level view), if known
 
 
-def _emg_pdf(r: np.ndarray, sd: np.ndarray, scale: float) -> np.ndarray:
+def _emg_pdf(r: np.ndarray, sd: np.ndarray, scale: float, gauss: np.ndarray | None = None) -> np.ndarray:
     """Density of r = f + e, f ~ Exponential(scale) >= 0 (foreshortening), e ~ N(0, sd^2).
 
     0.5 lam exp(lam^2 sd^2 / 2 - lam r) erfc(a), a = (lam sd^2 - r) / (sd sqrt 2); for a >= 0 the same
-    as 0.5 lam exp(-r^2 / 2 sd^2) erfcx(a), which does not overflow when r is far on the near side."""
+    as 0.5 lam exp(-r^2 / 2 sd^2) erfcx(a), which does not overflow when r is far on the near side.
+    Each form is computed only where it is the one used. ``gauss``: exp(-r^2 / 2 sd^2), when the
+    caller has it already."""
     lam = 1.0 / scale
     arg = (lam * sd * sd - r) / (sd * math.sqrt(2.0))
+    near = arg >= 0
+    far = ~near
+    if gauss is None:
+        gauss = np.exp(-0.5 * (r / sd) ** 2)
+    out = np.empty(arg.shape)
     with np.errstate(over="ignore", invalid="ignore", under="ignore"):
-        near = 0.5 * lam * np.exp(-0.5 * (r / sd) ** 2) * erfcx(np.maximum(arg, 0.0))
-        far = 0.5 * lam * np.exp(0.5 * lam * lam * sd * sd - lam * r) * erfc(np.minimum(arg, 0.0))
-    return np.where(arg >= 0, near, far)
+        out[near] = 0.5 * lam * gauss[near] * erfcx(arg[near])
+        out[far] = 0.5 * lam * np.exp((0.5 * lam * lam * sd * sd - lam * r)[far]) * erfc(arg[far])
+    return out
 
 
 def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004,
@@ -104,12 +111,15 @@ def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004,
     sd = np.asarray(sd, float)
     lo, hi = y.min() - 1.5, y.max() + 1.5
     x = np.arange(lo, hi, grid_step)
-    r = y[None, :] - x[:, None]  # cue minus candidate: > 0 means the cue says farther
-    clean = (1 - P_SHORT - P_WRONG) * np.exp(-0.5 * (r / sd) ** 2) / (sd * math.sqrt(2 * math.pi))
-    short = P_SHORT * _emg_pdf(r, sd[None, :], SHORT_SCALE)
+    # One row per cue, one column per candidate (numpy is fastest along the long grid axis).
+    r = y[:, None] - x[None, :]  # cue minus candidate: > 0 means the cue says farther
+    sdc = sd[:, None]
+    gauss = np.exp(-0.5 * (r / sdc) ** 2)
+    clean = (1 - P_SHORT - P_WRONG) * gauss / (sdc * math.sqrt(2 * math.pi))
+    short = P_SHORT * _emg_pdf(r, sdc, SHORT_SCALE, gauss)
     wrong = P_WRONG / (2 * WRONG_HALF_WIDTH)
     like = clean + short + wrong
-    logpost = np.log(like).sum(axis=1)
+    logpost = np.log(like).sum(axis=0)  # at most six cues: numpy adds them in order, either way round
     post = np.exp(logpost - logpost.max())
     # Shared body size: every cue scales together, so it widens the posterior without moving it.
     if size_log_sd > 0:
@@ -118,11 +128,20 @@ def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004,
     cdf = np.cumsum(post)
     cdf /= cdf[-1]
     edges = x + grid_step / 2  # cdf[i] is the mass of the bins up to x[i], i.e. to its right edge
-    q = lambda p: float(np.interp(p, cdf, edges))  # noqa: E731
-    med = q(0.5)
+    med, lo68, hi68, lo95, hi95 = (float(v) for v in np.interp([0.5, 0.1587, 0.8413, 0.025, 0.975], cdf, edges))
     i = int(np.argmin(np.abs(x - med)))
-    p_clean = clean[i] / like[i]
-    return med, (q(0.1587), q(0.8413)), (q(0.025), q(0.975)), p_clean
+    p_clean = clean[:, i] / like[:, i]
+    return med, (lo68, hi68), (lo95, hi95), p_clean
+
+
+def _median(values: list[float]) -> float:
+    """np.median of a few numbers (NaN if any is NaN), without its overhead: the middle one, or the
+    mean of the middle two."""
+    if any(math.isnan(v) for v in values):
+        return math.nan
+    v = sorted(values)
+    n = len(v)
+    return float(v[n // 2]) if n % 2 else (v[n // 2 - 1] + v[n // 2]) / 2
 
 
 # Priors of the mixture (physical guesses, not fitted to the benchmark): one cue in five is
@@ -154,7 +173,7 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
         return None, cues
     f = math.sqrt(fx * fy)
     # The posture, read against the keypoint noise expected at the cues' depth.
-    rough = float(np.median([c.length_m * focal_along(c.direction, fx, fy) / c.length_px for c in cues]))
+    rough = _median([c.length_m * focal_along(c.direction, fx, fy) / c.length_px for c in cues])
     rough_noise = pose_noise_px(seen, rough, f, camera.image_size)
     posture = classify(seen, min_score, rough_noise)
     # The legs' choice of sides and the standing height's check need the noise: measure again.
@@ -175,7 +194,7 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
         return None, cues
     u, y = u - moved, y + moved
     view = np.log([c.length_m / P.PRIORS[c.name].length_m for c in cues])  # 2D ear-torso: lateral offset
-    z0 = math.exp(float(np.median(y[keep])))
+    z0 = math.exp(_median(y[keep].tolist()))
     # Per-cue spread beyond keypoint noise: a view's or a bent torso's (extra_log_sd, changes as the
     # person moves), and a segment that may lie off the torso point's depth (depth_offset_m relative
     # to the depth: a seated person's legs stay where they are, so it counts as systematic).
@@ -185,9 +204,11 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     own = np.array([population.own_log_sd(c.name) for c in cues])
     raw = cue_covariance(cues, sd_kp) * noise_scale ** 2
 
+    extra_var, own_var, offset_var = np.diag(extra ** 2), own ** 2, offset ** 2  # the same in both spreads
+
     def spread(long_by: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        noise = raw * np.outer(long_by, long_by) + np.diag(extra ** 2)
-        return noise, np.sqrt(np.diag(noise) + own ** 2 + offset ** 2)
+        noise = raw * np.outer(long_by, long_by) + extra_var
+        return noise, np.sqrt(np.diag(noise) + own_var + offset_var)
 
     # 1. The robust check: each cue against the others, with its own proportion's spread. Keypoint
     # noise is relative to a segment's image length, and a length that noise made long would also
@@ -244,10 +265,11 @@ def fused_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
                 f"{c.name} {c.refused}" for c in cues if c.refused))
         return est.refused("no body segment measurable (need an ear and both shoulders, or shoulders and hips, "
                            "or a leg)")
+    y, sd, p_clean = fusion.y.tolist(), fusion.sd.tolist(), fusion.weights.tolist()
     details = tuple({
         "cue": c.name, "length_px": round(c.length_px, 2), "prior_m": round(c.length_m, 4),
-        "depth_m": round(math.exp(fusion.y[i]), 3), "log_sd": round(float(fusion.sd[i]), 4),
-        "p_clean": round(float(fusion.weights[i]), 3), "used": i in fusion.used,
+        "depth_m": round(math.exp(y[i]), 3), "log_sd": round(sd[i], 4),
+        "p_clean": round(p_clean[i], 3), "used": i in fusion.used,
         **({"rejected": fusion.rejected[i]} if i in fusion.rejected else {}),
         **({"note": c.note} if c.note else {}),
     } for i, c in enumerate(cues))
