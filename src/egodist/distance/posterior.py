@@ -22,7 +22,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 from scipy.special import ndtr, ndtri
 
 from egodist.distance.population import ADULTS, Population
@@ -70,6 +69,8 @@ class LogDepthPosterior:
                     break
         for i in np.flatnonzero(~np.isfinite(x) | (np.abs(ndtr((x[:, None] - self.means) / sd) @ self.weights
                                                           - ps) > 1e-9)):
+            from scipy.optimize import brentq  # rarely needed; scipy.optimize costs every command's start
+
             x[i] = brentq(lambda v, p=ps[i]: self.cdf(v) - p, lo, hi, xtol=1e-12)
         return x
 
