@@ -62,8 +62,8 @@ def _node(domain: int, *extra: str, model: tuple[str, ...] = MODEL) -> subproces
 
 
 def _stamp(i: int) -> tuple[int, int]:
-    """The stamp of image ``i`` of a 10 Hz camera (odd nanoseconds: each one unique)."""
-    return 100 + i // 10, (i % 10) * 100_000_000 + i
+    """The stamp of image ``i`` of a 20 Hz camera (odd nanoseconds: each one unique)."""
+    return 100 + i // 20, (i % 20) * 50_000_000 + i
 
 
 def _header(i: int):
@@ -147,7 +147,7 @@ class Consumer:
             self.got[t] += s.take(n=100)
 
 
-def _drain(consumer: Consumer, quiet_s: float = 0.5, most_s: float = 3.0) -> None:
+def _drain(consumer: Consumer, quiet_s: float = 0.3, most_s: float = 3.0) -> None:
     """Take what is still on its way once the node has exited (its finish waits for the reliable readers'
     acks, so it is here or nearly): until nothing new has come for ``quiet_s``, at most ``most_s``."""
     end = time.monotonic() + most_s
@@ -167,7 +167,7 @@ def _run_camera(domain: int, proc: subprocess.Popen, compressed: bool, bad, stop
                 sig: int = signal.SIGINT, image=None, pause: tuple[int, float] | None = None, before=None):
     """Publish like a camera driver: bad input first (``bad``: (topic kind, message) list, sent once the
     node is up; ``before(domain)`` is called then too), then good images (``image(i)``, default the photo)
-    at 10 Hz until the node exits (or ``stop_after`` detections, then ``sig``). ``pause``: (n, s): after
+    at 20 Hz until the node exits (or ``stop_after`` detections, then ``sig``). ``pause``: (n, s): after
     n detections the camera goes quiet for s seconds, once."""
     dds = Participant(domain, "jazzy", config=loopback_config())
     consumer = Consumer(dds)
@@ -192,7 +192,7 @@ def _run_camera(domain: int, proc: subprocess.Popen, compressed: bool, bad, stop
         pub_img.publish(msg)
         sent.add(_stamp(i))
         i += 1
-        time.sleep(0.1)
+        time.sleep(0.05)  # 20 Hz, as a camera driver might; the node takes the newest image
         consumer.poll()
         if stop_after and not interrupted and len(consumer.got["/egodist/detections"]) >= stop_after:
             proc.send_signal(sig)
