@@ -177,27 +177,12 @@ class Pipeline:
             smoother = DepthSmoother(systematic_log_sd=SYSTEMATIC_LOG_SD[estimator.method])
         self.smoother = smoother
 
-    def detect(self, frame: Frame) -> tuple[Frame, list[Pose], float]:
-        """(the frame as measured, in 8-bit BGR; the pose model's people in it; the model's wall time, s):
-        what ``process`` does first with the model on every frame, split out so that a file's next frame
-        can go through the model while this one is measured (egodist.stream.runner.run_stream). Only
-        without key frames: which frame is a key frame depends on the frames before it."""
-        if self.keyframes is not None:
-            raise RuntimeError("Pipeline.detect runs the model on every frame: not with key frames")
-        frame = _as_bgr8(frame)
+    def process(self, frame: Frame, dropped: int = 0) -> FrameResult:
         t0 = time.perf_counter()
-        poses = self.estimator.backend(frame.image_bgr)
-        return frame, poses, time.perf_counter() - t0
-
-    def process(self, frame: Frame, dropped: int = 0,
-                detected: tuple[Frame, list[Pose], float] | None = None) -> FrameResult:
-        """One frame through the pipeline; ``detected``: ``detect(frame)``'s result when the model has
-        already seen it (the poses are then not looked for again)."""
-        t0 = time.perf_counter()
-        if detected is not None:
-            frame = detected[0]
-        frame = _as_bgr8(frame)
         img = frame.image_bgr
+        if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
+            img = to_bgr8(img)  # a plugged-in source's grey, 16-bit or BGRA frames
+            frame = dataclasses.replace(frame, image_bgr=img)
         if self.camera_from_frames and frame.intrinsics is not None and frame.intrinsics != self._intrinsics:
             # The source's camera (a bag's or the node's camera_info): the latest holds until the next.
             self._source_camera = frame.intrinsics.to_camera(self.frames_origin)
@@ -211,11 +196,7 @@ class Pipeline:
             self._source_pitch = frame.camera_pose.pitch_deg  # the latest the source gave holds until the next
         h, w = img.shape[:2]
         kf, c0 = self.keyframes, time.process_time()
-        if detected is not None:
-            poses, key, why = detected[1], None, None
-            t0 -= detected[2]  # the model's time, spent before this call, counts as this frame's
-        else:
-            poses, key, why = self._poses(frame, img)
+        poses, key, why = self._poses(frame, img)
         t1 = time.perf_counter()
         result = self.estimator.estimate_poses(poses, w, h, frame.name, source_camera=self._source_camera,
                                                source_pitch_deg=self._source_pitch)
@@ -319,14 +300,6 @@ class Pipeline:
         """Sizes of everything that grows with the stream (for memory checks)."""
         return {"tracklets": self.tracker.size if self.tracker else 0,
                 "filters": len(self.smoother.filters) if self.smoother else 0, "first_seen": len(self._first_seen)}
-
-
-def _as_bgr8(frame: Frame) -> Frame:
-    """The frame with 8-bit BGR pixels (a plugged-in source's grey, 16-bit or BGRA frames converted)."""
-    img = frame.image_bgr
-    if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
-        return dataclasses.replace(frame, image_bgr=to_bgr8(img))
-    return frame
 
 
 StreamProcessor = Pipeline  # the name before issue 24

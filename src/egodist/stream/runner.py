@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import queue
 import threading
 import time
 from collections import deque
@@ -59,37 +58,28 @@ def run_stream(source, processor: Pipeline, sinks: list[Sink], *, stop: threadin
     stop = stop or threading.Event()
     stats = stats if stats is not None else RunStats()
     reader = FrameReader(source, maxsize=queue_size)
-    # A recorded source with the model on every frame: the model looks at the next frame while this one
-    # is measured, tracked and written (the same poses in the same order, so the same records).
-    ahead = _PoseAhead(reader, processor) if processor.keyframes is None and not reader.drop else None
     last_dropped = 0
     t_start = time.perf_counter()
     try:
         while not stop.is_set():
-            detected = None
             try:
-                if ahead is not None:
-                    frame, detected, t_ready = ahead.get(timeout=0.1)
-                else:
-                    frame = reader.get(timeout=0.1)
-                    t_ready = reader.last_read_t
+                frame = reader.get(timeout=0.1)
             except SourceError as exc:
                 stats.error = str(exc)
                 report(f"egodist run: {exc}")
                 break
             if frame is None:
-                if (ahead or reader).done:
+                if reader.done:
                     break
                 continue
-            # processing starts when the frame is dequeued, or when the model took it, one frame ahead
-            t_got = time.perf_counter() - (detected[2] if detected is not None else 0.0)
+            t_ready, t_got = reader.last_read_t, time.perf_counter()
             dropped, last_dropped = reader.dropped - last_dropped, reader.dropped
             for e in frame.events:
                 stats.events += 1
                 report(f"egodist run: {e}")
             if dropped:
                 stats.dropped += dropped
-            fr = processor.process(frame, dropped, detected)
+            fr = processor.process(frame, dropped)
             go_on = True
             for sink in sinks:
                 if sink(fr) is False:
@@ -109,74 +99,8 @@ def run_stream(source, processor: Pipeline, sinks: list[Sink], *, stop: threadin
         stats.interrupted = True
     finally:
         stats.wall_s = time.perf_counter() - t_start
-        if ahead is not None:
-            ahead.close()
         reader.close()
         stats.dropped = reader.dropped
     if stop.is_set():
         stats.interrupted = True
     return stats
-
-
-class _PoseAhead:
-    """The pose model one frame ahead of the pipeline, on its own thread: takes the reader's frames in
-    order, runs ``Pipeline.detect`` on each and hands (frame, detected, read time) on through a queue of
-    one. The source's errors and the model's come out of ``get`` in order, after the frames before them."""
-
-    def __init__(self, reader: FrameReader, processor: Pipeline):
-        self.reader, self.processor = reader, processor
-        self._q: queue.Queue = queue.Queue(maxsize=1)
-        self._stop = threading.Event()
-        self._ended = False
-        self._thread = threading.Thread(target=self._run, name="egodist-pose-ahead", daemon=True)
-        self._thread.start()
-
-    def _put(self, item) -> bool:
-        while not self._stop.is_set():
-            try:
-                self._q.put(item, timeout=0.1)
-                return True
-            except queue.Full:
-                continue
-        return False
-
-    def _run(self) -> None:
-        try:
-            while not self._stop.is_set():
-                frame = self.reader.get(timeout=0.1)
-                if frame is None:
-                    if self.reader.done:
-                        break
-                    continue
-                t_ready = self.reader.last_read_t
-                if not self._put((frame, self.processor.detect(frame), t_ready)):
-                    return
-        except BaseException as exc:  # noqa: BLE001 - handed to the consumer, raised there in order
-            self._put(exc)
-            return
-        self._put(None)
-
-    @property
-    def done(self) -> bool:
-        return self._ended
-
-    def get(self, timeout: float | None = None):
-        """(frame, detected, read time), or (None, None, 0.0) at the end or after ``timeout`` (check
-        ``done``); raises what the source or the model raised."""
-        if self._ended:
-            return None, None, 0.0
-        try:
-            item = self._q.get(timeout=timeout)
-        except queue.Empty:
-            return None, None, 0.0
-        if item is None:
-            self._ended = True
-            return None, None, 0.0
-        if isinstance(item, BaseException):
-            self._ended = True
-            raise item
-        return item
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
