@@ -177,16 +177,9 @@ class CameraModel:
                 cx=(width - 1) / 2 if self.cx is None else self.cx,
                 cy=(height - 1) / 2 if self.cy is None else self.cy,
             )
-        w0, h0 = self.image_size
-        if (w0, h0) == (width, height):
+        if tuple(self.image_size) == (width, height):
             return self
-        sx, sy = width / w0, height / h0
-        if abs(sx - sy) > 0.02 * sx:
-            raise CameraError(
-                f"camera '{self.name}' holds for {w0}x{h0} images; a {width}x{height} image has another "
-                "aspect ratio (cropped?), so k cannot be scaled: use a camera for this image size "
-                "(--fx/--hfov, or CameraModel.from_intrinsics/HfovCamera in Python)"
-            )
+        sx, sy = scale_factors(self.image_size, width, height, f"camera '{self.name}'")
         return replace(
             self,
             image_size=(int(width), int(height)),
@@ -230,6 +223,20 @@ class CameraModel:
             return None
         fx, fy, cx, cy = k
         return ((u - cx) / fx * depth, (v - cy) / fy * depth, depth)
+
+
+def scale_factors(size: tuple[int, int], width: int, height: int, holder: str) -> tuple[float, float]:
+    """(sx, sy) from an image of ``size`` to one of width x height; CameraError for another aspect ratio
+    (a crop, which no scaling undoes). ``holder``: what holds for ``size``, as the message names it."""
+    w0, h0 = size
+    sx, sy = width / w0, height / h0
+    if abs(sx - sy) > 0.02 * sx:
+        raise CameraError(
+            f"{holder} holds for {w0}x{h0} images; a {width}x{height} image has another "
+            "aspect ratio (cropped?), so k cannot be scaled: use a camera for this image size "
+            "(--fx/--hfov, or CameraModel.from_intrinsics/HfovCamera in Python)"
+        )
+    return sx, sy
 
 
 def _check_positive(name: str, value: Any) -> None:

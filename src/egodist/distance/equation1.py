@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from egodist.camera import EAR_TORSO_LENGTH_M, CameraError, CameraModel
+from egodist.camera.model import scale_factors
 
 
 @dataclass(frozen=True)
@@ -94,16 +95,9 @@ class Equation1:
         Without an image size the parameters hold for any image: they get this one's."""
         if self.image_size is None:
             return replace(self, image_size=(int(width), int(height)))
-        w0, h0 = self.image_size
-        if (w0, h0) == (width, height):
+        if tuple(self.image_size) == (width, height):
             return self
-        sx, sy = width / w0, height / h0
-        if abs(sx - sy) > 0.02 * sx:
-            raise CameraError(
-                f"Equation (1) holds for {w0}x{h0} images; a {width}x{height} image has another "
-                "aspect ratio (cropped?), so k cannot be scaled: use a camera for this image size "
-                "(--fx/--hfov, or CameraModel.from_intrinsics/HfovCamera in Python)"
-            )
+        sx, _ = scale_factors(self.image_size, width, height, "Equation (1)")
         return replace(self, k=self.k * sx, a=self.a * sx, image_size=(int(width), int(height)))
 
     # --- the equation -----------------------------------------------------------------------
