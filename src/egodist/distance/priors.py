@@ -46,10 +46,12 @@ EAR_LATERAL_OFFSET_M = 0.0725
 # from": KITTI thigh +15%, shank +19%, standing height +9%; Human3.6M's shank +6.5%), the torso's
 # cues do not. So each leg cue's prior length is taken LEG_ALLOWANCE_LOG shorter, with as much again
 # as its own log-SD (a person may as well stand straight), times the share of the cue the legs are
-# (LEG_SHARE). The value: the largest on a 0.02 grid that keeps the synthetic standing ANSUR II
-# population's intervals within 3 points of nominal and its bias within 3% (benchmarks/accuracy.py,
-# section "Leg allowance"); leave-one-dataset-out on the real sets wants more on every set held out
-# (0.08-0.16), so that bound, not the real sets, sets it.
+# (LEG_SHARE). The value: the largest on a 0.02 grid that keeps two synthetic ANSUR II populations,
+# standing as people do and walking (a gait cycle after Winter 2009, tests/postures.py), both with
+# intervals within 3 points of nominal and bias within 3% (benchmarks/accuracy.py, section "Leg
+# allowance": walkers read +1.8% far at 0, -0.6% at 0.04; standers -2.8% at 0.04, -4.0% at 0.06);
+# leave-one-dataset-out on the real sets wants more on every set held out (0.08-0.16), so those bounds,
+# not the real sets, set it.
 LEG_ALLOWANCE_LOG = 0.04
 # The legs' part of each leg cue: thigh and shank all, the standing height (tragion - lateral
 # malleolus) its trochanterion - malleolus part, 0.82 m of 1.49 m in ANSUR II.
