@@ -110,8 +110,8 @@ def main() -> int:
           f"load {os.getloadavg()[0]:.2f}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     model = MoveNet()
     starts = sorted(set(10 + (k * 7) // max(args.starts - 1, 1) for k in range(args.starts)))
-    modes = [(f"--pose-rate {r:g}", KeyFrames(pose_rate_hz=r), 1.0 / r) for r in args.rates]
-    delays: dict[str, list[float]] = {m: [] for m, *_ in modes}
+    modes = {f"--pose-rate {r:g}": r for r in args.rates}
+    delays: dict[str, list[float]] = {m: [] for m in modes}
     if not args.no_live:
         delays["live 30 fps (auto)"] = []
     for start in starts:
@@ -120,20 +120,19 @@ def main() -> int:
         if ref is None:
             print(f"# entry at frame {start}: the model never found the person walking in; skipped")
             continue
-        for name, kf, _ in modes:
-            got = first_seen(on_file(model, frames, KeyFrames(pose_rate_hz=kf.pose_rate_hz)))  # a fresh schedule
+        for name, rate in modes.items():
+            got = first_seen(on_file(model, frames, KeyFrames(pose_rate_hz=rate)))
             delays[name].append(float("inf") if got is None else (got - ref) / FPS)
         if not args.no_live:
             got = first_seen(on_live(model, frames))
             delays["live 30 fps (auto)"].append(float("inf") if got is None else (got - ref) / FPS)
         print(f"# entry at frame {start}: every frame finds them at frame {ref}")
-    bounds = {name: b for name, _, b in modes}
     print("| mode | entries | delay mean (s) | delay max (s) | bound: one key-frame interval (s) | all within |")
     print("|---|---|---|---|---|---|")
     for name, d in delays.items():
         if not d:
             continue
-        b = bounds.get(name)
+        b = 1.0 / modes[name] if name in modes else None  # one key-frame interval
         within = "-" if b is None else ("yes" if max(d) <= b + 1e-9 else "no")
         bound = "-" if b is None else f"{b:.3f}"
         print(f"| {name} | {len(d)} | {np.mean(d):.3f} | {max(d):.3f} | {bound} | {within} |")

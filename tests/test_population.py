@@ -153,9 +153,7 @@ def test_walking_people_are_covered_near_nominal_with_the_leg_allowance():
         z, pitch = rng.uniform(2, 10), rng.uniform(0, 20)
         pts = pitched(place(walking_at_random(rng, body), rng.uniform(-0.3, 0.3) * z, z, rng.uniform(-180, 180)),
                       pitch)
-        xy = project(pts) + rng.normal(0, 1, (17, 2)) * keypoint_sd_px(float(pts[:, 2].mean()), 1000.0,
-                                                                        (1280, 720))[:, None]
-        f, _ = fuse(Pose(xy, np.full(17, 0.9), None, 0.9), dataclasses.replace(CAM, pitch_deg=pitch))
+        f, _ = fuse(_pose(pts, rng, 1.0), dataclasses.replace(CAM, pitch_deg=pitch))
         zt = torso_depth(pts)
         hits.append((f.interval68[0] <= zt <= f.interval68[1], f.interval95[0] <= zt <= f.interval95[1]))
         errs.append(math.log(f.depth_m / zt))

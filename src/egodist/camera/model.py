@@ -105,7 +105,7 @@ class CameraModel:
         for n in ("fx", "fy"):
             v = getattr(self, n)
             if v is not None:
-                _check_positive(n, v)
+                check_positive(n, v)
         if self.image_size is not None:
             w, h = self.image_size
             if int(w) <= 0 or int(h) <= 0:
@@ -138,7 +138,7 @@ class CameraModel:
 
         Without width and height, fx holds for every image as given (the principal point is then
         taken at each image's centre)."""
-        _check_positive("fx", fx)
+        check_positive("fx", fx)
         size = (int(width), int(height)) if width is not None and height is not None else None
         if size is not None:  # the principal point defaults to the image centre
             cx = (size[0] - 1) / 2 if cx is None else cx
@@ -239,7 +239,8 @@ def scale_factors(size: tuple[int, int], width: int, height: int, holder: str) -
     return sx, sy
 
 
-def _check_positive(name: str, value: Any) -> None:
+def check_positive(name: str, value: Any) -> None:
+    """CameraError unless ``value`` is a finite positive number (not a bool); the message names it."""
     try:
         ok = not isinstance(value, bool) and math.isfinite(float(value)) and float(value) > 0
     except (TypeError, ValueError, OverflowError):

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from egodist.camera import EAR_TORSO_LENGTH_M, CameraError, CameraModel
-from egodist.camera.model import scale_factors
+from egodist.camera.model import check_positive, scale_factors
 
 
 @dataclass(frozen=True)
@@ -60,7 +60,7 @@ class Equation1:
     alignment: Alignment = field(default_factory=Alignment)
 
     def __post_init__(self) -> None:
-        _check_positive("k", self.k)
+        check_positive("k", self.k)
         for n in ("a", "b"):
             if not math.isfinite(getattr(self, n)):
                 raise CameraError(f"{n} must be a finite number, got {getattr(self, n)!r}")
@@ -78,8 +78,8 @@ class Equation1:
     def from_focal_length(cls, fx: float, image_size: tuple[int, int] | None = None, *,
                           length_m: float = EAR_TORSO_LENGTH_M) -> Equation1:
         """k = fx * L: the pinhole model with the anthropometric ear-torso length L (a = b = 0)."""
-        _check_positive("fx", fx)
-        _check_positive("ear-torso length", length_m)
+        check_positive("fx", fx)
+        check_positive("ear-torso length", length_m)
         return cls(k=fx * length_m, image_size=None if image_size is None else (int(image_size[0]), int(image_size[1])))
 
     @classmethod
@@ -133,12 +133,3 @@ def equation1_of(camera: CameraModel, equation1: Equation1 | None) -> Equation1:
         raise CameraError(f"camera '{camera.name}' has no focal length (fx) and no Equation (1) k: give its "
                           "intrinsics or a profile (egodist fit)")
     return eq
-
-
-def _check_positive(name: str, value: Any) -> None:
-    try:
-        ok = not isinstance(value, bool) and math.isfinite(float(value)) and float(value) > 0
-    except (TypeError, ValueError, OverflowError):
-        ok = False
-    if not ok:
-        raise CameraError(f"{name} must be a positive number, got {value!r}")

@@ -25,6 +25,7 @@ moves or widens cues before both steps.
 from __future__ import annotations
 
 import math
+import statistics
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -135,13 +136,8 @@ def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004,
 
 
 def _median(values: list[float]) -> float:
-    """np.median of a few numbers (NaN if any is NaN), without its overhead: the middle one, or the
-    mean of the middle two."""
-    if any(math.isnan(v) for v in values):
-        return math.nan
-    v = sorted(values)
-    n = len(v)
-    return float(v[n // 2]) if n % 2 else (v[n // 2 - 1] + v[n // 2]) / 2
+    """np.median of a few numbers (NaN if any is NaN), without its overhead."""
+    return math.nan if any(math.isnan(v) for v in values) else float(statistics.median(values))
 
 
 # Priors of the mixture (physical guesses, not fitted to the benchmark): one cue in five is
