@@ -173,7 +173,10 @@ def synthetic_leg_check(n=600, seed=5):
 
     if not (data_root() / "anthropometry" / "ANSUR_II_MALE_Public.csv").exists():
         return None
-    cam0 = CameraModel(fx=1000.0, fy=1000.0, cx=639.5, cy=359.5, image_size=(1280, 720))
+    # A 1280 px square frame, the principal point at its centre: it holds the whole body of nearly every
+    # person drawn (a keypoint the frame cuts off is not seen: egodist.distance.fused.at_frame_edge), with
+    # the pixel floor of the keypoint noise of a 1280 px image.
+    cam0 = CameraModel(fx=1000.0, fy=1000.0, cx=639.5, cy=639.5, image_size=(1280, 1280))
     out: dict[str, dict[str, dict]] = {}
     for population, make, yaw in (("standing", POSTURE_MAKERS["standing"], 60), ("walking", walking_at_random, 180)):
         rng = np.random.default_rng(seed)
@@ -181,8 +184,8 @@ def synthetic_leg_check(n=600, seed=5):
         for body in ansur_people(rng, n):
             z, pitch = rng.uniform(2, 10), rng.uniform(0, 20)
             pts = pitched(place(make(rng, body), rng.uniform(-0.3, 0.3) * z, z, rng.uniform(-yaw, yaw)), pitch)
-            xy = project(pts) + rng.normal(0, 1, (17, 2)) * keypoint_sd_px(float(pts[:, 2].mean()), 1000.0,
-                                                                            (1280, 720))[:, None]
+            xy = project(pts, cy=639.5) + rng.normal(0, 1, (17, 2)) * keypoint_sd_px(float(pts[:, 2].mean()), 1000.0,
+                                                                                     (1280, 1280))[:, None]
             draws.append((Pose(xy, np.full(17, 0.9), None, 0.9), dataclasses.replace(cam0, pitch_deg=pitch),
                           torso_depth(pts)))
         out[population] = {}

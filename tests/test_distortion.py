@@ -62,11 +62,12 @@ def depths(pose, cam):
 
 
 def bodies(n, x_over_z, seed=0):
-    """n random adults standing off-centre (horizontal tangent x/z), 3-6 m away."""
+    """n random adults standing off-centre (horizontal tangent x/z), 4-6 m away (nearer, a level camera 1.2 m up
+    that sees 360 px below its centre cuts the feet off)."""
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(n):
-        z = rng.uniform(3, 6)
+        z = rng.uniform(4, 6)
         out.append(place(standing(random_body(rng)), x_over_z * z, z, yaw_deg=rng.uniform(-20, 20)))
     return out
 

@@ -14,6 +14,9 @@ from egodist.pose.base import KP
 from skeletons import MEAN_BODY, place, pose_of, random_body, seated, standing, torso_depth
 
 CAM = CameraModel.from_intrinsics(1000.0, 1280, 720, cx=639.5, cy=359.5)
+# The same camera with a frame that reaches 920 px below its centre: it sees the feet of a person 3 m away
+# (CAM's frame cuts them off, and a keypoint the frame cuts off is not seen: fused.at_frame_edge).
+TALL = CameraModel.from_intrinsics(1000.0, 1280, 1280, cx=639.5, cy=359.5)
 
 
 def rel_err(est, truth):
@@ -23,7 +26,7 @@ def rel_err(est, truth):
 @pytest.mark.parametrize("z", [3.0, 8.0, 15.0])
 def test_standing_frontal_recovers_depth_and_interval_holds_truth(z):
     pts = place(standing(), 0.5, z)
-    out = fused_distance(pose_of(pts), CAM)
+    out = fused_distance(pose_of(pts), TALL)
     truth = torso_depth(pts)
     assert rel_err(out.depth_m, truth) < 0.03
     lo, hi = out.interval68_m

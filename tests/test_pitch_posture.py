@@ -32,6 +32,11 @@ from skeletons import MEAN_BODY, Body, place, pose_of, project, random_body, sea
 W, H = 1280, 720
 K = dict(fx=1000.0, fy=1000.0, cx=639.5, cy=359.5)
 CAM = CameraModel.from_intrinsics(1000.0, W, H, cx=639.5, cy=359.5)
+# A frame that holds the whole body of every synthetic person of the population tests below (at 2.5 m a
+# level camera 1.6 m up sees the feet 600 px below its centre, one pitched 35 degrees down the head 750 px
+# above): a keypoint the frame cuts off is not seen (egodist.distance.fused.at_frame_edge).
+WK = dict(fx=1000.0, fy=1000.0, cx=1279.5, cy=1279.5)
+WIDE = CameraModel.from_intrinsics(1000.0, 2560, 2560, cx=1279.5, cy=1279.5)
 LEGS = [KP[n] for n in KP if n.endswith(("hip", "knee", "ankle"))]
 
 
@@ -87,9 +92,9 @@ def test_pitched_camera_cues_agree_and_match_the_truth(pitch):
         lvl = place(standing(body), x, z, yaw_deg=yaw, camera_height=1.6)
         pts = pitched(lvl, pitch)
         truth, truth_lvl = torso_depth(pts), torso_depth(lvl)
-        off = fused_distance(pose_of(pts, **K), CAM)
-        on = fused_distance(pose_of(pts, **K), replace(CAM, pitch_deg=pitch))
-        level = fused_distance(pose_of(lvl, **K), CAM)
+        off = fused_distance(pose_of(pts, **WK), WIDE)
+        on = fused_distance(pose_of(pts, **WK), replace(WIDE, pitch_deg=pitch))
+        level = fused_distance(pose_of(lvl, **WK), WIDE)
         ratio = lambda out, t: {c["cue"]: c["depth_m"] / t for c in out.cues}  # noqa: E731
         want = ratio(level, truth_lvl)
         for cue, r in ratio(on, truth).items():
@@ -186,7 +191,7 @@ def test_seated_person_leg_and_height_cues_are_refused(yaw):
     away = yaw == 180.0
     for z in (3.0, 6.0):
         pts = place(folded(shank_deg=0, thigh_deg=-90, seat=0.45), 0.2, z, yaw_deg=yaw)
-        out = fused_distance(pose_of(pts, missing=("nose", "left_eye", "right_eye") if away else ()), CAM)
+        out = fused_distance(pose_of(pts, missing=("nose", "left_eye", "right_eye") if away else (), **WK), WIDE)
         # From behind and above at 3 m the legs, running away from the camera, look folded: crouching,
         # the same refusals without the shank's shift.
         assert out.posture == "seated" or (away and z == 3.0 and out.posture == "crouching"), out.posture_evidence
@@ -310,8 +315,8 @@ def test_posture_population_is_read_and_covered():
                                 camera_height=rng.uniform(1.0, 1.8)), pitch)
             if (pts[:, 2] <= 0.3).any():
                 continue
-            out = fused_distance(pose_of(pts, noise_px=max(0.02 * 1000 / z * 0.77, 1.0), rng=rng, **K),
-                                 replace(CAM, pitch_deg=pitch))
+            out = fused_distance(pose_of(pts, noise_px=max(0.02 * 1000 / z * 0.77, 1.0), rng=rng, **WK),
+                                 replace(WIDE, pitch_deg=pitch))
             t = torso_depth(pts)
             right += out.posture == name
             hits95 += out.interval95_m[0] <= t <= out.interval95_m[1]

@@ -25,7 +25,10 @@ from skeletons import _ansur_heights, ansur_people, place, project, standing, to
 
 ANSUR = data_root() / "anthropometry"
 needs_ansur = pytest.mark.skipif(not (ANSUR / "ANSUR_II_MALE_Public.csv").exists(), reason="ANSUR II data absent")
-CAM = CameraModel(fx=1000.0, fy=1000.0, cx=639.5, cy=359.5, image_size=(1280, 720))
+# A 1280 px square frame, the principal point at its centre: it holds the whole body of the people drawn
+# (a keypoint the frame cuts off is not seen: egodist.distance.fused.at_frame_edge), with the pixel floor
+# of the keypoint noise of a 1280 px image.
+CAM = CameraModel(fx=1000.0, fy=1000.0, cx=639.5, cy=639.5, image_size=(1280, 1280))
 
 
 @needs_ansur
@@ -56,10 +59,10 @@ def test_the_mixture_is_the_real_population_with_both_sexes_weighed_equally():
 
 
 def _pose(points, rng, noise, unit=None):
-    xy = project(points)
+    xy = project(points, cy=CAM.cy)
     if noise:
         unit = rng.normal(0, 1, (17, 2)) if unit is None else unit
-        xy = xy + noise * unit * keypoint_sd_px(float(points[:, 2].mean()), 1000.0, (1280, 720))[:, None]
+        xy = xy + noise * unit * keypoint_sd_px(float(points[:, 2].mean()), 1000.0, CAM.image_size)[:, None]
     return Pose(xy, np.full(17, 0.9), None, 0.9)
 
 

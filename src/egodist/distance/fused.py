@@ -32,6 +32,7 @@ import numpy as np
 from scipy.special import erfc, erfcx
 
 from egodist.camera import CameraModel
+from egodist.camera.undistort import distort_points, has_distortion
 from egodist.distance import priors as P
 from egodist.distance.cues import (
     Cue,
@@ -147,6 +148,27 @@ SHORT_SCALE = 0.25
 P_WRONG = 0.05
 WRONG_HALF_WIDTH = 2.0
 
+# A pose model cannot place a joint outside the frame: one the frame cuts off (the feet of a person
+# near the camera) is marked at the image's edge or a little inside, and the segments it ends read
+# short. A keypoint nearer the edge than this many of its own noise SDs is consistent with a joint at
+# or beyond the edge (a two-sided 95% test), so it is taken as not seen: its cues are not measured
+# (statistics and the model's geometry, not fitted; a joint really there costs only precision).
+EDGE_SIGMAS = 2.0
+
+
+def at_frame_edge(xy: np.ndarray, image_size: tuple[int, int], margin_px: np.ndarray) -> np.ndarray:
+    """(n,) True where a point (x, y: pixels of the captured image) lies within its margin of the
+    image's border (pixel centres 0 .. width - 1, 0 .. height - 1); False for NaN points."""
+    w, h = image_size
+    with np.errstate(invalid="ignore"):
+        inside = np.minimum(np.minimum(xy[:, 0], (w - 1) - xy[:, 0]), np.minimum(xy[:, 1], (h - 1) - xy[:, 1]))
+        return inside < margin_px
+
+
+def _rough_depth(cues: list[Cue], fx: float, fy: float) -> float:
+    """The cues' median depth at their standing lengths: it only sets the keypoint noise expected."""
+    return _median([c.length_m * focal_along(c.direction, fx, fy) / c.length_px for c in cues])
+
 
 def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, *,
          noise_scale: float = NOISE_SCALE, population: Population = ADULTS,
@@ -168,9 +190,20 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     if not cues:
         return None, cues
     f = math.sqrt(fx * fy)
-    # The posture, read against the keypoint noise expected at the cues' depth.
-    rough = _median([c.length_m * focal_along(c.direction, fx, fy) / c.length_px for c in cues])
+    rough = _rough_depth(cues, fx, fy)
     rough_noise = pose_noise_px(seen, rough, f, camera.image_size)
+    if camera.image_size is not None:  # keypoints where the frame may cut the body: not seen
+        captured = distort_points(pose.keypoints, camera) if has_distortion(camera) else pose.keypoints
+        edge = at_frame_edge(np.asarray(captured, float), camera.image_size, EDGE_SIGMAS * rough_noise)
+        edge &= seen.visible(min_score)
+        if edge.any():
+            seen = replace(seen, scores=np.where(edge, 0.0, seen.scores))
+            cues = measure_cues(seen, min_score, leg_allowance=0.0)
+            if not cues:
+                return None, cues
+            rough = _rough_depth(cues, fx, fy)
+            rough_noise = pose_noise_px(seen, rough, f, camera.image_size)
+    # The posture, read against the keypoint noise expected at the cues' depth.
     posture = classify(seen, min_score, rough_noise)
     # The legs' choice of sides and the standing height's check need the noise: measure again.
     cues = measure_cues(seen, min_score, noise_px=rough_noise * noise_scale, leg_allowance=leg_allowance)
@@ -259,6 +292,12 @@ def fused_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
         if any(c.refused for c in cues):
             return est.refused("every measurable body segment refused: " + "; ".join(
                 f"{c.name} {c.refused}" for c in cues if c.refused))
+        outside = 0 if camera.image_size is None else int(np.count_nonzero(
+            at_frame_edge(np.asarray(distort_points(pose.keypoints, camera), float), camera.image_size,
+                          np.zeros(len(pose.keypoints))) & pose.visible(min_score)))
+        if outside:
+            return est.refused(f"no body segment measurable inside the image: {outside} keypoints lie outside "
+                               "it (the frame cuts off the joints they stand for)")
         return est.refused("no body segment measurable (need an ear and both shoulders, or shoulders and hips, "
                            "or a leg)")
     y, sd, p_clean = fusion.y.tolist(), fusion.sd.tolist(), fusion.weights.tolist()
