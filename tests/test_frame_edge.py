@@ -1,6 +1,6 @@
 """A person the frame cuts: the keypoints a pose model marks at the image's edge for joints outside it
-are not measured (egodist.distance.fused.at_frame_edge, EDGE_SIGMAS), so the cues they end do not read
-the body short (docs/accuracy.md, "A person the frame cuts")."""
+are not measured (egodist.distance.fused.at_frame_edge, EDGE_SIGMAS): the cues they end are reported as
+refused, not combined, so they do not read the body short (docs/accuracy.md, "A person the frame cuts")."""
 
 from __future__ import annotations
 
@@ -10,11 +10,19 @@ import numpy as np
 import pytest
 
 from egodist.camera import CameraModel
-from egodist.distance.fused import at_frame_edge, fused_distance
+from egodist.distance.fused import EDGE_REFUSAL, at_frame_edge, fused_distance
 from egodist.pose.base import KP
 from skeletons import place, pose_of, standing, torso_depth
 
 ANKLE_CUES = {"knee_ankle", "ear_ankle"}
+
+
+def _edge_refused(cues) -> set[str]:
+    return {c["cue"] for c in cues if c.get("rejected") == EDGE_REFUSAL and not c["used"]}
+
+
+def _used(cues) -> set[str]:
+    return {c["cue"] for c in cues if c["used"]}
 
 
 def test_points_within_their_margin_of_the_border_or_beyond_it_are_at_the_edge():
@@ -39,18 +47,17 @@ def _feet_cut(depth_m: float, height_px: int):
     return pose.__class__(kps, pose.scores, pose.box, pose.score), cam, torso_depth(pts)
 
 
-def test_ankles_the_frame_cuts_off_end_no_cue_and_the_depth_holds():
+def test_ankles_the_frame_cuts_off_are_refused_and_the_depth_holds():
     # At 2.5 m the feet are 440 px below the centre: a 720 px frame cuts them (80 px below its edge).
     pose, cam, truth = _feet_cut(2.5, 720)
     out = fused_distance(pose, cam)
-    names = {c["cue"] for c in out.cues}
-    assert not names & ANKLE_CUES and {"shoulder_hip", "hip_knee"} <= names
+    assert _edge_refused(out.cues) == ANKLE_CUES and {"shoulder_hip", "hip_knee"} <= _used(out.cues)
     assert abs(out.depth_m - truth) / truth < 0.08  # the torso's and thigh's prior bias (test_fusion)
     assert out.interval95_m[0] <= truth <= out.interval95_m[1]
     # The same keypoints in a frame that holds the ankles (nothing clamped): every cue, as before.
     whole, tall, _ = _feet_cut(2.5, 1280)
     seen = fused_distance(whole, tall)
-    assert ANKLE_CUES <= {c["cue"] for c in seen.cues}
+    assert ANKLE_CUES <= _used(seen.cues) and not _edge_refused(seen.cues)
     # Without the rule the clamped ankles would shorten the shank and the height: the depth read far.
     clamped_in_tall = fused_distance(pose, tall)
     assert clamped_in_tall.depth_m > out.depth_m * 1.1
@@ -60,7 +67,8 @@ def test_a_joint_well_inside_the_frame_is_measured():
     # Feet 275 px below the centre, 85 px inside the 720 px frame; the ankle's noise at 4 m is ~18 px, so
     # EDGE_SIGMAS of it is well short of that.
     pose, cam, _ = _feet_cut(4.0, 720)
-    assert ANKLE_CUES <= {c["cue"] for c in fused_distance(pose, cam).cues}
+    out = fused_distance(pose, cam)
+    assert ANKLE_CUES <= _used(out.cues) and not _edge_refused(out.cues)
 
 
 def test_kitti_pedestrian_cut_by_the_bottom_edge(cli, shared_data, tmp_path):
@@ -77,7 +85,7 @@ def test_kitti_pedestrian_cut_by_the_bottom_edge(cli, shared_data, tmp_path):
     cut = max(people, key=lambda p: min(p["box"][3], gt_box[3]) - max(p["box"][1], gt_box[1])
               if p["box"][0] < gt_box[2] and p["box"][2] > gt_box[0] else -1)
     assert cut["box"][3] >= 373  # the person that reaches the bottom row
-    assert not {c["cue"] for c in cut["cues"]} & ANKLE_CUES
+    assert _edge_refused(cut["cues"]) == ANKLE_CUES
     lo, hi = cut["interval95_m"]
     assert lo <= 4.83 <= hi
     assert abs(cut["depth_m"] / 4.83 - 1) < 0.25

@@ -221,11 +221,11 @@ def test_poses_the_reader_would_refuse_still_give_no_distance_and_finite_records
     assert res.people[0].depth_m == alone.depth_m and 1 < alone.depth_m < 4
     for p in res.people[1:]:
         assert p.depth_m is None or 0.05 <= p.depth_m <= 1000, p
-    # absurd coordinates lie far outside the image: not seen, so nothing to measure (egodist.distance.fused's
-    # frame-edge rule; the other methods call them degenerate geometry)
+    # absurd coordinates lie far outside the image: every segment refused by egodist.distance.fused's
+    # frame-edge rule; the other methods call them degenerate geometry
     reason = res.people[1].reason
     assert res.people[1].depth_m is None and ("degenerate geometry" in reason if method != "fused"
-                                              else "keypoints lie outside it" in reason), reason
+                                              else "beyond the image's edge" in reason), reason
     assert finite_tree(res.to_dict()) == res.to_dict()
 
 

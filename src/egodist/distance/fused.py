@@ -154,6 +154,7 @@ WRONG_HALF_WIDTH = 2.0
 # or beyond the edge (a two-sided 95% test), so it is taken as not seen: its cues are not measured
 # (statistics and the model's geometry, not fitted; a joint really there costs only precision).
 EDGE_SIGMAS = 2.0
+EDGE_REFUSAL = "refused: a keypoint at or beyond the image's edge (the frame may cut the body there)"
 
 
 def at_frame_edge(xy: np.ndarray, image_size: tuple[int, int], margin_px: np.ndarray) -> np.ndarray:
@@ -192,22 +193,28 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     f = math.sqrt(fx * fy)
     rough = _rough_depth(cues, fx, fy)
     rough_noise = pose_noise_px(seen, rough, f, camera.image_size)
-    if camera.image_size is not None:  # keypoints where the frame may cut the body: not seen
+    uncut = None  # the pose before the keypoints at the frame's edge were set aside
+    if camera.image_size is not None:
         captured = distort_points(pose.keypoints, camera) if has_distortion(camera) else pose.keypoints
         edge = at_frame_edge(np.asarray(captured, float), camera.image_size, EDGE_SIGMAS * rough_noise)
         edge &= seen.visible(min_score)
         if edge.any():
-            seen = replace(seen, scores=np.where(edge, 0.0, seen.scores))
-            cues = measure_cues(seen, min_score, leg_allowance=0.0)
-            if not cues:
-                return None, cues
-            rough = _rough_depth(cues, fx, fy)
-            rough_noise = pose_noise_px(seen, rough, f, camera.image_size)
+            uncut, seen = seen, replace(seen, scores=np.where(edge, 0.0, seen.scores))
+            inside = measure_cues(seen, min_score, leg_allowance=0.0)
+            if inside:
+                rough = _rough_depth(inside, fx, fy)
+                rough_noise = pose_noise_px(seen, rough, f, camera.image_size)
     # The posture, read against the keypoint noise expected at the cues' depth.
     posture = classify(seen, min_score, rough_noise)
     # The legs' choice of sides and the standing height's check need the noise: measure again.
     cues = measure_cues(seen, min_score, noise_px=rough_noise * noise_scale, leg_allowance=leg_allowance)
     cues = apply_posture(cues, posture)
+    if uncut is not None:  # the cues the frame's edge took away: reported with the reason, not combined
+        have = {c.name for c in cues}
+        for c in measure_cues(uncut, min_score, noise_px=rough_noise * noise_scale, leg_allowance=leg_allowance):
+            if c.name not in have:
+                c.refused = EDGE_REFUSAL
+                cues.append(c)
     keep = [i for i, c in enumerate(cues) if not c.refused]
     if not keep:
         return None, cues
@@ -292,12 +299,6 @@ def fused_distance(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_M
         if any(c.refused for c in cues):
             return est.refused("every measurable body segment refused: " + "; ".join(
                 f"{c.name} {c.refused}" for c in cues if c.refused))
-        outside = 0 if camera.image_size is None else int(np.count_nonzero(
-            at_frame_edge(np.asarray(distort_points(pose.keypoints, camera), float), camera.image_size,
-                          np.zeros(len(pose.keypoints))) & pose.visible(min_score)))
-        if outside:
-            return est.refused(f"no body segment measurable inside the image: {outside} keypoints lie outside "
-                               "it (the frame cuts off the joints they stand for)")
         return est.refused("no body segment measurable (need an ear and both shoulders, or shoulders and hips, "
                            "or a leg)")
     y, sd, p_clean = fusion.y.tolist(), fusion.sd.tolist(), fusion.weights.tolist()
