@@ -155,6 +155,28 @@ def install_stop_handlers(stop: threading.Event) -> Callable[[], None]:
     return restore
 
 
+def stream_until_stopped(source, processor, sinks, *, queue: int | None, max_frames: int | None, report,
+                         stats, progress=None):
+    """``run_stream`` with Ctrl-C and SIGTERM setting its stop (the handlers restored after), the queue
+    sized for key frames when ``queue`` is None, and the errors a run ends on turned into exit statuses
+    said on stderr: (RunStats, None), or (None, status) when an output failed (1) or the camera does not
+    fit the source's frames (2, e.g. a profile for 640x480 on a 16:9 video: known at the first frame)."""
+    from egodist.stream.runner import run_stream
+
+    stop = threading.Event()
+    restore = install_stop_handlers(stop)
+    try:
+        size = queue or (4 if processor.keyframes is not None else 2)
+        return run_stream(source, processor, sinks, stop=stop, queue_size=size, report=report,
+                          max_frames=max_frames, stats=stats, progress=progress), None
+    except OutputError as exc:
+        return None, _fail(exc, EXIT_SOME_FAILED)
+    except CameraError as exc:
+        return None, _fail(f"{source.name}: {exc}", EXIT_USAGE)
+    finally:
+        restore()
+
+
 def exit_status(stats) -> int:
     """A run's exit status from its RunStats: 130 interrupted, 1 ended by a source error, else 0."""
     if stats.interrupted:
@@ -169,7 +191,7 @@ def run_source(spec: str, out: str, settings: SourceSettings, backend=None) -> i
     from egodist.output.writers import JsonlLog
     from egodist.safe_output import check_output
     from egodist.sources.base import SourceError
-    from egodist.stream.runner import RunStats, run_stream
+    from egodist.stream.runner import RunStats
 
     if not settings.verbose:
         silence_opencv()
@@ -195,20 +217,11 @@ def run_source(spec: str, out: str, settings: SourceSettings, backend=None) -> i
         log.write(fr.record())
         return True
 
-    stop = threading.Event()
-    restore = install_stop_handlers(stop)
-    stats = None
-    status = None
+    stats, status = None, None
     try:
-        queue = settings.queue or (4 if processor.keyframes is not None else 2)
-        stats = run_stream(source, processor, [write], stop=stop, queue_size=queue, report=_say,
-                           max_frames=settings.max_frames, stats=RunStats())
-    except OutputError as exc:
-        status = _fail(exc, EXIT_SOME_FAILED)
-    except CameraError as exc:  # e.g. a profile for 640x480 on a 16:9 video: known at the first frame
-        status = _fail(f"{source.name}: {exc}", EXIT_USAGE)
+        stats, status = stream_until_stopped(source, processor, [write], queue=settings.queue,
+                                             max_frames=settings.max_frames, report=_say, stats=RunStats())
     finally:
-        restore()
         try:
             log.close()
         except OutputError as exc:

@@ -183,8 +183,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, camera, web_sock) -> int:
+    from egodist.batch.one_source import install_stop_handlers
     from egodist.cli._run_settings import scene_settings_from_args
-    from egodist.cli.run import _install_stop_handlers, _processor, _Refused
+    from egodist.cli.run import _processor, _Refused
     from egodist.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
     try:
         import cyclonedds  # noqa: F401
@@ -243,7 +244,7 @@ def _run(args: argparse.Namespace, camera, web_sock) -> int:
     if server is not None:
         _say(f"egodist ros: live view at {server.url}")
     stop = threading.Event()
-    restore = _install_stop_handlers(stop)
+    restore = install_stop_handlers(stop)
     try:
         stats = node.spin(stop)
     except NoCamera as exc:

@@ -5,14 +5,13 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import threading
 from typing import TYPE_CHECKING
 
 from egodist.batch.one_source import ModelRefused as _Refused
 from egodist.batch.one_source import build_pipeline, open_source, silence_opencv, source_camera, source_inputs
 from egodist.batch.one_source import close_source as _close
 from egodist.batch.one_source import exit_status as _exit_status
-from egodist.batch.one_source import install_stop_handlers as _install_stop_handlers
+from egodist.batch.one_source import stream_until_stopped as _stream_until_stopped
 from egodist.camera import CameraError
 from egodist.camera.extrinsics import scene_pitch_deg
 from egodist.cli import _args
@@ -169,7 +168,7 @@ def run_one(args: argparse.Namespace) -> int:
 def _run_one(args: argparse.Namespace, web_sock) -> int:
     from egodist.errors import EXIT_USAGE
     from egodist.sources.base import SourceError
-    from egodist.stream.runner import RunStats, run_stream
+    from egodist.stream.runner import RunStats
 
     if not args.verbose:
         silence_opencv()
@@ -200,22 +199,13 @@ def _run_one(args: argparse.Namespace, web_sock) -> int:
             return _fail(exc, EXIT_USAGE)
         _say(f"egodist run: live view at {outputs.web_url}")
     progress = None if args.quiet else _Progress(source)
-    report = progress.write if progress is not None else _say
-    stop = threading.Event()
-    restore = _install_stop_handlers(stop)
-    stats = None
-    status = None
+    stats, status = None, None
     try:
-        queue = args.queue or (4 if processor.keyframes is not None else 2)
-        stats = run_stream(source, processor, [outputs.sink()], stop=stop, queue_size=queue,
-                           report=report, max_frames=args.max_frames, stats=live_stats,
-                           progress=progress.update if progress is not None else None)
-    except OutputError as exc:
-        status = _fail(exc, EXIT_SOME_FAILED)
-    except CameraError as exc:  # e.g. a profile for 640x480 on a 16:9 video: known at the first frame
-        status = _fail(f"{source.name}: {exc}", EXIT_USAGE)
+        stats, status = _stream_until_stopped(source, processor, [outputs.sink()], queue=args.queue,
+                                              max_frames=args.max_frames, stats=live_stats,
+                                              report=progress.write if progress is not None else _say,
+                                              progress=progress.update if progress is not None else None)
     finally:
-        restore()
         if progress is not None:
             progress.close()
         if not outputs.close(ok=status is None):
