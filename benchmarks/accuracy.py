@@ -184,8 +184,8 @@ def synthetic_leg_check(n=600, seed=5):
         for body in ansur_people(rng, n):
             z, pitch = rng.uniform(2, 10), rng.uniform(0, 20)
             pts = pitched(place(make(rng, body), rng.uniform(-0.3, 0.3) * z, z, rng.uniform(-yaw, yaw)), pitch)
-            xy = project(pts, cy=639.5) + rng.normal(0, 1, (17, 2)) * keypoint_sd_px(float(pts[:, 2].mean()), 1000.0,
-                                                                                     (1280, 1280))[:, None]
+            sd = keypoint_sd_px(float(pts[:, 2].mean()), 1000.0, cam0.image_size)
+            xy = project(pts, cy=cam0.cy) + rng.normal(0, 1, (17, 2)) * sd[:, None]
             draws.append((Pose(xy, np.full(17, 0.9), None, 0.9), dataclasses.replace(cam0, pitch_deg=pitch),
                           torso_depth(pts)))
         out[population] = {}

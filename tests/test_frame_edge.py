@@ -5,13 +5,14 @@ refused, not combined, so they do not read the body short (docs/accuracy.md, "A 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from egodist.camera import CameraModel
 from egodist.distance.fused import EDGE_REFUSAL, at_frame_edge, fused_distance
-from egodist.pose.base import KP
+from egodist.pose.base import KP, box_iou
 from skeletons import place, pose_of, standing, torso_depth
 
 ANKLE_CUES = {"knee_ankle", "ear_ankle"}
@@ -40,11 +41,10 @@ def _feet_cut(depth_m: float, height_px: int):
     pts = place(standing(), 0.3, depth_m)
     pose = pose_of(pts)
     kps = pose.keypoints.copy()
-    for side in ("left", "right"):
-        i = KP[f"{side}_ankle"]
-        kps[i, 1] = min(kps[i, 1], height_px - 1.0)
+    ankles = [KP["left_ankle"], KP["right_ankle"]]
+    kps[ankles, 1] = np.minimum(kps[ankles, 1], height_px - 1.0)
     cam = CameraModel.from_intrinsics(1000.0, 1280, height_px, cx=639.5, cy=359.5)
-    return pose.__class__(kps, pose.scores, pose.box, pose.score), cam, torso_depth(pts)
+    return replace(pose, keypoints=kps), cam, torso_depth(pts)
 
 
 def test_ankles_the_frame_cuts_off_are_refused_and_the_depth_holds():
@@ -81,9 +81,7 @@ def test_kitti_pedestrian_cut_by_the_bottom_edge(cli, shared_data, tmp_path):
     out = tmp_path / "e.jsonl"
     assert cli("estimate", image, "--fx", "718.3351", "--quiet", "--out", out).rc == 0
     people = json.loads(out.read_text().splitlines()[0])["people"]
-    gt_box = (90.64, 186.57, 329.47, 373.0)
-    cut = max(people, key=lambda p: min(p["box"][3], gt_box[3]) - max(p["box"][1], gt_box[1])
-              if p["box"][0] < gt_box[2] and p["box"][2] > gt_box[0] else -1)
+    cut = max(people, key=lambda p: box_iou(p["box"], (90.64, 186.57, 329.47, 373.0)))  # KITTI's box
     assert cut["box"][3] >= 373  # the person that reaches the bottom row
     assert _edge_refused(cut["cues"]) == ANKLE_CUES
     lo, hi = cut["interval95_m"]
