@@ -87,22 +87,33 @@ def whole_lines(path: Path) -> list[dict]:
     return [json.loads(x) for x in data.decode().splitlines()]
 
 
-def workers_of(pid: int) -> list[int]:
-    """The pool's worker processes of ``pid`` (spawned children; not multiprocessing's resource tracker)."""
+def _children(pid: int) -> list[int]:
     kids = []
     for task in Path(f"/proc/{pid}/task").glob("*"):
         try:
             kids += [int(c) for c in (task / "children").read_text().split()]
         except OSError:
             continue
-    out = []
-    for k in kids:
-        try:
-            if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes():
-                out.append(k)
-        except OSError:
-            continue
-    return out
+    return kids
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
+def servers_of(pid: int) -> list[int]:
+    """The multiprocessing fork servers ``pid`` started (egodist.batch.pool's workers fork from one)."""
+    return [k for k in _children(pid) if b"forkserver" in _cmdline(k)]
+
+
+def workers_of(pid: int) -> list[int]:
+    """The pool's worker processes of ``pid``: the children of its fork server (or, where workers are
+    spawned, its spawned children); not the server itself, not multiprocessing's resource tracker."""
+    return ([k for server in servers_of(pid) for k in _children(server)]
+            + [k for k in _children(pid) if b"spawn_main" in _cmdline(k)])
 
 
 def gone(pids: list[int], timeout: float = 5.0) -> bool:

@@ -49,7 +49,7 @@ def test_a_stopped_batch_resumes_to_the_serial_file(batch200, tmp_path, cli, sig
     at = random.Random(int(sig)).randrange(5, 120)  # a random point of the batch, the same on every run
     p = kit.start("estimate", folder, *kit.FAST, "--jobs", "2", "--out", target)
     kit.wait_for_lines(partial, at, p)
-    workers = kit.workers_of(p.pid)
+    workers, servers = kit.workers_of(p.pid), kit.servers_of(p.pid)
     p.send_signal(sig)
     _, err = p.communicate(timeout=60)
     assert "Traceback" not in err
@@ -62,7 +62,7 @@ def test_a_stopped_batch_resumes_to_the_serial_file(batch200, tmp_path, cli, sig
     else:
         assert p.returncode == 130, err
         assert f"finished records are kept in {partial}" in err and "--resume" in err, err
-    assert workers and kit.gone(workers)  # no worker outlives its command
+    assert workers and kit.gone(workers + servers)  # no worker (nor the server they fork from) outlives its command
     jobs = ["--jobs", "2"] if sig == signal.SIGKILL else []  # the others resume in this process: faster
     r = cli("estimate", folder, *kit.FAST, *jobs, "--out", target, "--resume").check(1)
     assert f"resuming: {len(kept)} of 200 inputs already done" in r.err

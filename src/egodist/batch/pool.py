@@ -82,6 +82,18 @@ def _serve(conn: Connection, make: Callable[[], Any], process: str) -> None:
             return
 
 
+def _worker_context():
+    """Workers fork from a server process that has imported the batch code and holds no model and no
+    threads (never fork a process that holds model threads): a worker starts in milliseconds, not the
+    second a fresh interpreter takes to import numpy, OpenCV and egodist, and so does its replacement.
+    Where there is no forkserver (Windows, macOS's default), a fresh interpreter per worker."""
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["egodist.batch.work"])
+    return ctx
+
+
 def _image_worker(settings: ImageSettings) -> ImageWorker:
     return ImageWorker(settings)
 
@@ -124,7 +136,7 @@ class Pool:
         self.grace_s = grace_s
         self.slots: list[_Slot] = []
         self.crashes = 0
-        self._ctx = mp.get_context("spawn")  # never fork a process that holds model threads
+        self._ctx = _worker_context()
         self._failed_starts = 0
         self._queue: deque = deque()
 
