@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import os
 import sys
 from pathlib import Path
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 
 from egodist.calibration.samples import COLUMNS
+from egodist.pose.movenet import MoveNet
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("EGODIST_DATA") or REPO.parent / "shared" / "data")  # as the benchmarks
@@ -76,3 +78,35 @@ def pytest_collection_modifyitems(config, items):
         for prefix, group in WORKER_GROUPS.items():
             if item.path.name.startswith(prefix):
                 item.add_marker(pytest.mark.xdist_group(group))
+
+
+# The pose network once per distinct input in each test process. MoveNet is deterministic (the same
+# padded input gives the same rows bit for bit, at any thread count: tests/test_model.py checks it), so
+# a test that runs a photo the suite has run before gets the rows the network gave then, and the suite
+# does not spend 30 s of CPU recomputing them. Everything around the network (resizing, decoding the rows,
+# tiles, the distance model) runs every time. The tests of the network itself (marker "model_every_call") run
+# it on every call.
+_network = MoveNet._infer
+_NETWORK_ROWS: dict[tuple, np.ndarray] = {}
+_run_network_every_call = False
+
+
+def _remembered_network(self, canvas: np.ndarray) -> np.ndarray:
+    if _run_network_every_call:
+        return _network(self, canvas)
+    key = (self.model_path, canvas.shape, hashlib.blake2b(canvas.tobytes(), digest_size=16).digest())
+    rows = _NETWORK_ROWS.get(key)
+    if rows is None:
+        rows = _NETWORK_ROWS[key] = _network(self, canvas)
+    return rows.copy()
+
+
+MoveNet._infer = _remembered_network  # type: ignore[method-assign]
+
+
+@pytest.fixture(autouse=True)
+def _model_every_call(request):
+    global _run_network_every_call
+    _run_network_every_call = request.node.get_closest_marker("model_every_call") is not None
+    yield
+    _run_network_every_call = False

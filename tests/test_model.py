@@ -11,11 +11,22 @@ from documented import astronaut_depth_m
 from egodist.camera import CameraModel
 from egodist.pose.movenet import MOVENET_SHA256, ModelError, MoveNet, bundled_model_bytes
 
+pytestmark = pytest.mark.model_every_call  # these test the network: no rows remembered (tests/conftest.py)
+
 
 def test_bundled_model_is_the_pinned_file():
     import hashlib
 
     assert hashlib.sha256(bundled_model_bytes()).hexdigest() == MOVENET_SHA256
+
+
+def test_the_same_input_gives_the_same_rows_bit_for_bit_at_any_thread_count(astronaut_bgr):
+    """What lets the suite run the network once per distinct input (tests/conftest.py)."""
+    canvas = np.ascontiguousarray(cv2.resize(astronaut_bgr, (256, 256))[:, :, ::-1])
+    rows = [MoveNet(input_size=256, num_threads=n)._infer(canvas) for n in (1, 2, 4, 2)]
+    assert rows[0].shape == (6, 56) and rows[0][:, 55].max() > 0.2  # someone is found
+    for r in rows[1:]:
+        assert np.array_equal(r, rows[0])
 
 
 def test_astronaut_is_found_with_ears_and_shoulders(movenet, astronaut_bgr):

@@ -132,6 +132,12 @@ class MoveNet:
         resized = cv2.resize(image_bgr, (rw, rh), interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
         canvas = np.zeros((ih, iw, 3), np.uint8)  # pad right/bottom to the multiple of 32
         canvas[:rh, :rw] = resized[:, :, ::-1]  # BGR -> RGB
+        raw = self._infer(canvas)
+        return decode_multipose(raw, ih * h / rh, iw * w / rw, (w, h), self.min_person_score)
+
+    def _infer(self, canvas: np.ndarray) -> np.ndarray:
+        """The network on one padded RGB input: its (6, 56) rows."""
+        ih, iw = canvas.shape[:2]
         with self._lock:
             if self._shape != (ih, iw):
                 self._interp.resize_tensor_input(self._in_index, [1, ih, iw, 3])
@@ -139,8 +145,7 @@ class MoveNet:
                 self._shape = (ih, iw)
             self._interp.set_tensor(self._in_index, canvas[None].astype(self._in_dtype))
             self._interp.invoke()
-            raw = self._interp.get_tensor(self._out_index)[0]  # a copy: the next call may run at once
-        return decode_multipose(raw, ih * h / rh, iw * w / rw, (w, h), self.min_person_score)
+            return self._interp.get_tensor(self._out_index)[0]  # a copy: the next call may run at once
 
 
 @contextlib.contextmanager
