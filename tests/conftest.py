@@ -73,11 +73,43 @@ def row(**over):
 WORKER_GROUPS = {"test_ros_": "dds", "test_batch": "batch"}
 
 
+DURATIONS_KEY = "egodist/durations"  # seconds per test of the last run, in .pytest_cache
+
+
 def pytest_collection_modifyitems(config, items):
+    """Each worker set above as one unit, and the longest work first (the durations of the last run,
+    when there is one; a test not seen before counts as long): the workers end together instead of one
+    running the last long test alone. The order of the tests is all this changes."""
+    last = config.cache.get(DURATIONS_KEY, {}) if config.cache is not None else {}
+    unit_of: dict[str, str] = {}
     for item in items:
+        unit_of[item.nodeid] = item.nodeid
         for prefix, group in WORKER_GROUPS.items():
             if item.path.name.startswith(prefix):
                 item.add_marker(pytest.mark.xdist_group(group))
+                unit_of[item.nodeid] = group
+    cost: dict[str, float] = {}
+    for item in items:
+        unit = unit_of[item.nodeid]
+        cost[unit] = cost.get(unit, 0.0) + last.get(item.nodeid, 60.0 if last else 0.0)
+    for unit in set(WORKER_GROUPS.values()) & set(cost):
+        cost[unit] += 1000.0  # the sets first, also on a first run
+    items.sort(key=lambda item: -cost[unit_of[item.nodeid]])  # stable: a set's tests keep their order
+
+
+_durations: dict[str, float] = {}
+
+
+def pytest_runtest_logreport(report):
+    _durations[report.nodeid] = _durations.get(report.nodeid, 0.0) + report.duration
+
+
+def pytest_sessionfinish(session):
+    if hasattr(session.config, "workerinput") or session.config.cache is None or not _durations:
+        return  # the workers' reports reach the controller, which keeps them
+    kept = session.config.cache.get(DURATIONS_KEY, {})
+    kept.update({k: round(v, 3) for k, v in _durations.items()})
+    session.config.cache.set(DURATIONS_KEY, kept)
 
 
 # The pose network once per distinct input in each test process. MoveNet is deterministic (the same

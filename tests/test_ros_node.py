@@ -352,14 +352,16 @@ def test_sigterm_ends_the_node_like_sigint() -> None:
 
 def test_lost_camera_is_reported_and_waited_for() -> None:
     domain = 1 + (os.getpid() + 157) % 200
-    proc = _node(domain, *RAW, "--lost-after", "0.5", "--max-frames", "5")
-    got, sent, err = _run_camera(domain, proc, False, [], pause=(2, 1.5))
+    # The camera goes quiet once the first detection is back: the node must not have reached its last
+    # frame by then, also on a loaded machine where the detections come back late.
+    proc = _node(domain, *RAW, "--lost-after", "0.5", "--max-frames", "6")
+    got, sent, err = _run_camera(domain, proc, False, [], pause=(1, 1.5))
     assert proc.returncode == 0, err
     lost = err.find("camera lost")
     assert lost >= 0, err
     again = err.find("again after", lost)
     assert again > lost, err  # images back: said, after the loss
-    assert "5 images processed" in err and "Traceback" not in err
+    assert "6 images processed" in err and "Traceback" not in err
     assert len(got["/egodist/detections"]) >= 3
 
 
