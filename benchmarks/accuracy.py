@@ -494,6 +494,7 @@ def per_set_table(rows_by_config, methods=("fused", "paper")):
 
 
 CUE_HEIGHT_EDGES = (0, 60, 100, 160, 1e9)
+CUE_ORDER = ("ear_torso", "shoulder_hip", "hip_knee", "knee_ankle", "ear_ankle")  # head and torso, then legs
 
 
 def cue_curve_table(rows_by_config):
@@ -521,6 +522,28 @@ def cue_curve_table(rows_by_config):
                     cells.append("-" if b is None else f"{b.median:+.3f} [{b.ci95[0]:+.3f}, {b.ci95[1]:+.3f}] n {b.n}")
                 set_name = "boxed (KITTI, nuScenes)" if boxed else "no box (Human3.6M; one column)"
                 lines.append(f"| {label} | {cue} | {set_name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def cue_class_table(rows_by_config):
+    """Per KITTI class and fused cue: the median signed log error over the class's people (as
+    cue_curve_table, all sizes together), with its bootstrap CI: does a class read far in every cue, the
+    torso's too, or only in its legs?"""
+    lines = ["| config | KITTI class | " + " | ".join(CUE_ORDER) + " | fused |", "|" + "---|" * (len(CUE_ORDER) + 3)]
+    for label, rows in rows_by_config.items():
+        est = [r for r in rows if r["matched"] and r["dataset"].startswith("kitti")
+               and r["fused"]["depth_m"] is not None]
+        for cls in sorted({r["category"] for r in est}):
+            mine = [r for r in est if r["category"] == cls]
+            cells = []
+            for cue in (*CUE_ORDER, "fused"):
+                errs = ([math.log(r["fused"]["depth_m"] / r["gt_depth_m"]) for r in mine] if cue == "fused" else
+                        [math.log(c["depth_m"] / r["gt_depth_m"]) for r in mine for c in r["fused"].get("cues", ())
+                         if c["cue"] == cue and c["depth_m"] > 0])
+                b = binned_curve([1.0] * len(errs), errs, (0.0, math.inf)) if errs else []
+                cells.append("-" if not b else
+                             f"{b[0].median:+.3f} [{b[0].ci95[0]:+.3f}, {b[0].ci95[1]:+.3f}] n {b[0].n}")
+            lines.append(f"| {label} | {cls} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -800,7 +823,11 @@ def main(argv=None) -> int:
              "## Per-cue error by the person's height in pixels (fused cues)", "",
              "Median of log(cue depth / true depth) over people (> 0: the cue reads far), with its bootstrap 95% CI "
              "and n; each cue's depth is its segment's prior length over its normalised image length, used in the "
-             "fusion or not.", "", cue_curve_table(rows_by_config), "", "## All tables", "", md, "",
+             "fusion or not.", "", cue_curve_table(rows_by_config), "",
+             "### Per-cue error by KITTI class (all sizes)", "",
+             "The same median log error per class: a class whose torso cues read far as well as its legs is not "
+             "told apart by refusing its legs (docs/accuracy.md, what is left of the far bias).", "",
+             cue_class_table(rows_by_config), "", "## All tables", "", md, "",
              "## Fused vs paper on the same matched people", "",
              "| config | people | paper MARE | fused MARE | reduction | fused MARE h36m | fused cov68 |",
              "|---|---|---|---|---|---|---|"]
