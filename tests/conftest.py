@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from egodist.calibration.samples import COLUMNS
+from egodist.pose import spec
 from egodist.pose.movenet import MoveNet
 
 REPO = Path(__file__).resolve().parents[1]
@@ -142,3 +143,13 @@ def _model_every_call(request):
     _run_network_every_call = request.node.get_closest_marker("model_every_call") is not None
     yield
     _run_network_every_call = False
+
+
+
+# Each test worker is one of several processes sharing the machine, as --jobs workers are: it gets the
+# cores shared out among the workers (egodist.pose.spec.default_threads's rule), not all of them, so two
+# or three workers' models do not oversubscribe the cores and spin on each other. Results are the same:
+# MoveNet gives the same rows bit for bit at any thread count (tests/test_model.py).
+_all_cores = spec.cores
+_test_workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+spec.cores = lambda: max(1, _all_cores() // _test_workers)
