@@ -54,7 +54,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial.distance import cdist
 
 # One parameter set for every sequence, metres; chosen on CoffeeBreak (sweep in docs/scene.md).
@@ -336,6 +335,8 @@ def distance_groups(xy: np.ndarray, threshold: float) -> GroupResult:
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
     if len(xy) == 0:
         return GroupResult(np.zeros(0, int), np.zeros((0, 2)), np.zeros(0), [])
+    from scipy.sparse.csgraph import connected_components  # here: scipy.sparse costs every command's start
+
     adj = cdist(xy, xy) < threshold
     _, labels = connected_components(adj, directed=False)
     return _result(xy, labels, None)
