@@ -81,7 +81,8 @@ def pytest_collection_modifyitems(config, items):
     """Each worker set above as one unit, and the longest work first (the durations of the last run,
     when there is one; a test not seen before counts as long): the workers end together instead of one
     running the last long test alone. The order of the tests is all this changes."""
-    last = config.cache.get(DURATIONS_KEY, {}) if config.cache is not None else {}
+    cache = getattr(config, "cache", None)  # None with -p no:cacheprovider
+    last = cache.get(DURATIONS_KEY, {}) if cache is not None else {}
     unit_of: dict[str, str] = {}
     for item in items:
         unit_of[item.nodeid] = item.nodeid
@@ -106,11 +107,12 @@ def pytest_runtest_logreport(report):
 
 
 def pytest_sessionfinish(session):
-    if hasattr(session.config, "workerinput") or session.config.cache is None or not _durations:
+    cache = getattr(session.config, "cache", None)
+    if hasattr(session.config, "workerinput") or cache is None or not _durations:
         return  # the workers' reports reach the controller, which keeps them
-    kept = session.config.cache.get(DURATIONS_KEY, {})
+    kept = cache.get(DURATIONS_KEY, {})
     kept.update({k: round(v, 3) for k, v in _durations.items()})
-    session.config.cache.set(DURATIONS_KEY, kept)
+    cache.set(DURATIONS_KEY, kept)
 
 
 # The pose network once per distinct input in each test process. MoveNet is deterministic (the same
