@@ -7,6 +7,7 @@ so a lazy import cannot hide an upward dependency.
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -67,6 +68,7 @@ def _is_module(dotted: str) -> bool:
     return p.with_suffix(".py").is_file() or (p / "__init__.py").is_file()
 
 
+@functools.cache  # the sources do not change during a run: read them once for all the tests here
 def graph() -> dict[str, set[str]]:
     return {module_name(p): {m for m in imports_of(p) if _is_module(m)} for p in PKG.rglob("*.py")}
 
