@@ -171,7 +171,9 @@ def summarise(rows):
     found = [r for r in rows if r["found"]]
     full = rows[0]["error"] if rows[0]["found"] else None
     out = {"full_error": full, "found_scales": len(found), "scales": len(rows),
-           "smallest_found_px": min((r["person_px"] for r in found if r["person_px"]), default=None)}
+           "smallest_found_px": min((r["person_px"] for r in found if r["person_px"]), default=None),
+           # the intervals are relative to the truth: it is inside where the bounds straddle 0
+           "held95": sum(r["i95"][0] <= 0 <= r["i95"][1] for r in found if r.get("i95") is not None)}
     if full is None or not found:
         return {**out, "worst": None, "bound": None, "within": None, "max_jump": None, "widening": None}
     worst = max(abs(r["error"]) for r in found)
@@ -207,14 +209,14 @@ def subject_table(res) -> str:
 
 def summary_table(results) -> str:
     lines = ["| set | image | person | true depth m | found / scales | smallest found px | full-size error | "
-             "worst \\|error\\| | bound | within 2x | max jump | widening (Spearman) |",
-             "|" + "---|" * 12]
+             "worst \\|error\\| | bound | within 2x | max jump | widening (Spearman) | 95% holds the truth |",
+             "|" + "---|" * 13]
     for r in results:
         within = "-" if r["within"] is None else ("yes" if r["within"] else "**no**")
         lines.append(f"| {r['set']} | {r['image']} | {r['person']} | {r['true_depth_m']:.2f} | "
                      f"{r['found_scales']}/{r['scales']} | {r['smallest_found_px'] or '-'} | "
                      f"{pct(r['full_error'], sign=True)} | {pct(r['worst'])} | {pct(r['bound'])} | {within} | "
-                     f"{pct(r['max_jump'])} | {signed(r['widening'])} |")
+                     f"{pct(r['max_jump'])} | {signed(r['widening'])} | {r['held95']}/{r['found_scales']} |")
     return "\n".join(lines)
 
 
@@ -230,7 +232,11 @@ def totals(results) -> dict:
             "median_max_jump": float(np.median(jumps)) if jumps else None,
             "worst_max_jump": max(jumps, default=None),
             "median_widening": float(np.median(wid)) if wid else None,
-            "widening_positive": sum(w > 0 for w in wid), "widening_n": len(wid)}
+            "widening_positive": sum(w > 0 for w in wid), "widening_n": len(wid),
+            "held95": sum(r["held95"] for r in results), "found_scales": sum(r["found_scales"] for r in results),
+            "beyond_2x_held_at_every_scale": sum(r["held95"] == r["found_scales"] for r in judged
+                                                 if not r["within"]),
+            "beyond_2x": sum(not r["within"] for r in judged)}
 
 
 def plot(results, path: Path):
@@ -327,8 +333,11 @@ def main(argv=None) -> int:
             f"({', '.join(f'{k} {v[0]}/{v[1]}' for k, v in tot['within_by_set'].items())}); max jump median "
             f"{pct(tot['median_max_jump'])}, worst {pct(tot['worst_max_jump'])}; widening median "
             f"{signed(tot['median_widening'])}, positive for "
-            f"{tot['widening_positive']} of {tot['widening_n']}.\n", "## Summary\n", summary_table(results), "",
-            "## Per image\n"]
+            f"{tot['widening_positive']} of {tot['widening_n']}. The 95% interval holds the truth at "
+            f"{tot['held95']} of {tot['found_scales']} found scales (the same people at several scales: not "
+            f"independent, so no binomial band); of the {tot['beyond_2x']} people beyond 2x, "
+            f"{tot['beyond_2x_held_at_every_scale']} have the truth inside it at every scale.\n",
+            "## Summary\n", summary_table(results), "", "## Per image\n"]
     text = "\n".join(head + [subject_table(r) + "\n" for r in results])
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "results.md", text)
