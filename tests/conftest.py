@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import json
 import os
 import sys
 from pathlib import Path
@@ -75,14 +76,21 @@ WORKER_GROUPS = {"test_ros_": "dds", "test_batch": "batch"}
 
 
 DURATIONS_KEY = "egodist/durations"  # seconds per test of the last run, in .pytest_cache
+# For a first run (a fresh clone, CI): the tests of 0.05 s or more in a full run on the development
+# machine (2-core x86_64), 2026-12-21; the others count as short. To refresh it, copy
+# .pytest_cache/v/egodist/durations there (pytest-split's .test_durations file, in the same spirit).
+DURATIONS_FILE = Path(__file__).parent / "durations.json"
 
 
 def pytest_collection_modifyitems(config, items):
     """Each worker set above as one unit, and the longest work first (the durations of the last run,
-    when there is one; a test not seen before counts as long): the workers end together instead of one
-    running the last long test alone. The order of the tests is all this changes."""
+    else of tests/durations.json; a test the last run did not see counts as long): the workers end
+    together instead of one running the last long test alone. The order of the tests is all this changes."""
     cache = getattr(config, "cache", None)  # None with -p no:cacheprovider
-    last = cache.get(DURATIONS_KEY, {}) if cache is not None else {}
+    cached = cache.get(DURATIONS_KEY, {}) if cache is not None else {}
+    shipped = json.loads(DURATIONS_FILE.read_text(encoding="utf-8")) if DURATIONS_FILE.is_file() else {}
+    last = {**shipped, **cached}
+    unseen = 60.0 if cached else 0.0
     unit_of: dict[str, str] = {}
     for item in items:
         unit_of[item.nodeid] = item.nodeid
@@ -93,7 +101,7 @@ def pytest_collection_modifyitems(config, items):
     cost: dict[str, float] = {}
     for item in items:
         unit = unit_of[item.nodeid]
-        cost[unit] = cost.get(unit, 0.0) + last.get(item.nodeid, 60.0 if last else 0.0)
+        cost[unit] = cost.get(unit, 0.0) + last.get(item.nodeid, unseen)
     for unit in set(WORKER_GROUPS.values()) & set(cost):
         cost[unit] += 1000.0  # the sets first, also on a first run
     items.sort(key=lambda item: -cost[unit_of[item.nodeid]])  # stable: a set's tests keep their order
