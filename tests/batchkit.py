@@ -64,8 +64,9 @@ def env() -> dict[str, str]:
 
 
 def start(*argv) -> subprocess.Popen:
+    """``egodist ...`` as a terminal's foreground job: the leader of its own process group."""
     return subprocess.Popen([sys.executable, "-m", "egodist", *map(str, argv)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env())
+                            stderr=subprocess.PIPE, text=True, env=env(), start_new_session=True)
 
 
 def wait_for_lines(path: Path, n: int, proc: subprocess.Popen, timeout: float = 90.0) -> None:

@@ -50,7 +50,10 @@ def test_a_stopped_batch_resumes_to_the_serial_file(batch200, tmp_path, cli, sig
     p = kit.start("estimate", folder, *kit.FAST, "--jobs", "2", "--out", target)
     kit.wait_for_lines(partial, at, p)
     workers, servers = kit.workers_of(p.pid), kit.servers_of(p.pid)
-    p.send_signal(sig)
+    if sig == signal.SIGINT:  # a terminal's Ctrl-C: to the whole group, the fork server and workers too
+        os.killpg(p.pid, sig)
+    else:  # kill, systemd, the OOM killer: to the command alone
+        p.send_signal(sig)
     _, err = p.communicate(timeout=60)
     assert "Traceback" not in err
     assert not target.exists()
