@@ -13,6 +13,7 @@ import contextlib
 import multiprocessing as mp
 import os
 import signal
+import sys
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -86,8 +87,9 @@ def _worker_context():
     """Workers fork from a server process that has imported the batch code and holds no model and no
     threads (never fork a process that holds model threads): a worker starts in milliseconds, not the
     second a fresh interpreter takes to import numpy, OpenCV and egodist, and so does its replacement.
-    Where there is no forkserver (Windows, macOS's default), a fresh interpreter per worker."""
-    if "forkserver" not in mp.get_all_start_methods():
+    On Linux only: elsewhere a fresh interpreter per worker (Windows has no fork; on macOS a process
+    that has loaded system frameworks, as OpenCV does there, may crash in a forked child)."""
+    if not sys.platform.startswith("linux") or "forkserver" not in mp.get_all_start_methods():
         return mp.get_context("spawn")
     ctx = mp.get_context("forkserver")
     ctx.set_forkserver_preload(["egodist.batch.work"])
