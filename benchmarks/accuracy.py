@@ -497,6 +497,11 @@ CUE_HEIGHT_EDGES = (0, 60, 100, 160, 1e9)
 CUE_ORDER = ("ear_torso", "shoulder_hip", "hip_knee", "knee_ankle", "ear_ankle")  # head and torso, then legs
 
 
+def _median_cell(b) -> str:
+    """A CurveBin as its table cell: median [95% CI] n."""
+    return "-" if b is None else f"{b.median:+.3f} [{b.ci95[0]:+.3f}, {b.ci95[1]:+.3f}] n {b.n}"
+
+
 def cue_curve_table(rows_by_config):
     """Per cue of the fused method: the median signed log error (log(cue depth / true depth), > 0 reads
     far) by the person's box height in pixels, with its bootstrap CI; every matched person, the cue
@@ -519,7 +524,7 @@ def cue_curve_table(rows_by_config):
                 cells = []
                 for lo, hi in zip(CUE_HEIGHT_EDGES[:-1], CUE_HEIGHT_EDGES[1:]):
                     b = bins.get((float(lo), float(hi)))
-                    cells.append("-" if b is None else f"{b.median:+.3f} [{b.ci95[0]:+.3f}, {b.ci95[1]:+.3f}] n {b.n}")
+                    cells.append(_median_cell(b))
                 set_name = "boxed (KITTI, nuScenes)" if boxed else "no box (Human3.6M; one column)"
                 lines.append(f"| {label} | {cue} | {set_name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -540,9 +545,8 @@ def cue_class_table(rows_by_config):
                 errs = ([math.log(r["fused"]["depth_m"] / r["gt_depth_m"]) for r in mine] if cue == "fused" else
                         [math.log(c["depth_m"] / r["gt_depth_m"]) for r in mine for c in r["fused"].get("cues", ())
                          if c["cue"] == cue and c["depth_m"] > 0])
-                b = binned_curve([1.0] * len(errs), errs, (0.0, math.inf)) if errs else []
-                cells.append("-" if not b else
-                             f"{b[0].median:+.3f} [{b[0].ci95[0]:+.3f}, {b[0].ci95[1]:+.3f}] n {b[0].n}")
+                whole = binned_curve([1.0] * len(errs), errs, (0.0, math.inf))  # one bin: every size
+                cells.append(_median_cell(whole[0] if whole else None))
             lines.append(f"| {label} | {cls} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

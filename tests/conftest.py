@@ -155,7 +155,6 @@ def _model_every_call(request):
     _run_network_every_call = False
 
 
-
 # Each test worker is one of several processes sharing the machine, as --jobs workers are: it gets the
 # cores shared out among the workers (egodist.pose.spec.default_threads's rule), not all of them, so two
 # or three workers' models do not oversubscribe the cores and spin on each other. Results are the same:
