@@ -227,3 +227,36 @@ def test_default_detector_and_temporal_state_reproduce_the_documented_f1(seq):
              for g in ([f.groups for f in frames], found_all, held_all)]
     assert rates == pytest.approx(list(GROUPS_FLICKER[seq]), abs=0.01), (seq, rates)
     assert rates[2] <= rates[1] + 1e-9  # the temporal state flickers no more than the frame-by-frame detector
+
+
+def test_the_expansion_screen_gives_the_labels_of_trying_every_expansion(monkeypatch):
+    # GCFF's label assignment skips the alpha-expansions its screen rules out; on random problems shaped
+    # like GCFF's (people x (centres + proposals)), some with tied costs, it must end at the same labels
+    # as trying every expansion, with fewer expansions tried.
+    from egodist.scene import groups
+
+    calls = {"n": 0}
+    expand = groups._expand
+
+    def counted(*args, **kwargs):
+        calls["n"] += 1
+        return expand(*args, **kwargs)
+
+    monkeypatch.setattr(groups, "_expand", counted)
+    rng = np.random.default_rng(5)
+    tried = {True: 0, False: 0}
+    for trial in range(400):
+        n = int(rng.integers(1, 21))
+        k = n + int(rng.integers(1, n + 1))
+        unary = rng.gamma(2.0, 0.5, (n, k))
+        if trial % 3 == 0:
+            unary = np.round(unary * 4) / 4  # ties
+        mdl = float(rng.choice([0.05, 0.6, 2.0]))
+        start = rng.integers(0, k, n) if trial % 2 else np.arange(n) % k
+        out = {}
+        for screen in (True, False):
+            calls["n"] = 0
+            out[screen] = groups._assign(unary, mdl, start, screen=screen)
+            tried[screen] += calls["n"]
+        assert np.array_equal(out[True], out[False]), trial
+    assert tried[True] < 0.6 * tried[False], tried

@@ -212,9 +212,34 @@ def _expand(unary: np.ndarray, mdl: float, labels: np.ndarray, alpha: int,
     return labels, 0.0
 
 
-def _assign(unary: np.ndarray, mdl: float, labels: np.ndarray, max_sweeps: int = 50) -> np.ndarray:
+def _may_expand(unary: np.ndarray, mdl: float, labels: np.ndarray, current: np.ndarray,
+                margin: float = 1e-9) -> np.ndarray:
+    """(K,) False where the expansion move to that alpha certainly changes nothing: ``_expand``'s
+    sums for every alpha at once (one-hot products instead of bincounts), a label counted as able
+    to move unless its best gain is above -``margin`` (far beyond the two sums' rounding apart). So
+    ``_assign`` calls ``_expand`` only where it may move someone, with the same result: most
+    alphas of a sweep move nobody, and each call costs the same few numpy operations."""
+    n, k = unary.shape
+    delta = unary - current[:, None]  # (N, alpha)
+    neg = delta < 0
+    member = np.zeros((k, n))
+    member[labels, np.arange(n)] = 1.0  # (label, N)
+    cnt = member.sum(axis=1)[:, None]
+    cnt_neg = member @ neg
+    whole = member @ delta - mdl  # (label, alpha)
+    partial = member @ np.where(neg, delta, 0.0) - np.where((cnt_neg == cnt) & (cnt > 0), mdl, 0.0)
+    best = np.where(cnt > 0, np.minimum(partial, whole), np.inf)
+    np.fill_diagonal(best, np.inf)  # a label does not expand into itself
+    # Into a used alpha any gain is a move; into an unused one the gains must pay its label cost.
+    gain = np.minimum(best, 0.0).sum(axis=0)
+    return np.where(cnt[:, 0] > 0, (best < margin).any(axis=0), gain + mdl < margin)
+
+
+def _assign(unary: np.ndarray, mdl: float, labels: np.ndarray, max_sweeps: int = 50,
+            screen: bool = True) -> np.ndarray:
     """Minimise sum_i unary[i, l_i] + mdl * |used labels| from ``labels`` by alpha-expansion:
-    sweep the optimal expansion move of every label until none lowers the energy."""
+    sweep the optimal expansion move of every label until none lowers the energy. ``screen``: skip
+    the expansions ``_may_expand`` rules out (the same labels, fewer calls; False: try every one)."""
     labels = labels.copy()
     rows = np.arange(len(labels))
     # An expansion to alpha moves someone only when alpha is cheaper for them (delta < 0) or when whole
@@ -223,11 +248,16 @@ def _assign(unary: np.ndarray, mdl: float, labels: np.ndarray, max_sweeps: int =
     current = unary[rows, labels]
     for _ in range(max_sweeps):
         improved = False
+        may = _may_expand(unary, mdl, labels, current) if screen else None
         for alpha in range(unary.shape[1]):
+            if may is not None and not may[alpha]:
+                continue  # _expand would return the labels unchanged
             new, change = _expand(unary, mdl, labels, alpha, current)
             if new is not labels:
                 labels = new
                 current = unary[rows, labels]
+                if may is not None:
+                    may = _may_expand(unary, mdl, labels, current)
             improved |= change < 0
         # Dissolve moves (not expansions): empty a label into the other used labels, each member
         # to its best one, when the saved label cost pays for it.
