@@ -287,7 +287,7 @@ def test_the_node_is_in_the_ros_graph_while_it_runs() -> None:
     dom = Domain(domain, loopback_config())  # kept alive: the config holds while it lives
     dp = DomainParticipant(domain)
     reader = DataReader(dp, Topic(dp, DISCOVERY_TOPIC, idl_type(DISCOVERY_TYPE, "jazzy")), qos=discovery_qos())
-    proc = _node(domain, "--image-topic", "/cam/image_raw", "--camera-info-timeout", "4",
+    proc = _node(domain, "--image-topic", "/cam/image_raw", "--camera-info-timeout", "2",
                  "--node-name", "egodist_graph", "--namespace", "lab")
     seen = []
     deadline = time.monotonic() + 60
