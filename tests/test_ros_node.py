@@ -350,13 +350,34 @@ def test_sigterm_ends_the_node_like_sigint() -> None:
     assert last.markers and all(m.action == 2 for m in last.markers)
 
 
-def test_lost_camera_is_reported_and_waited_for() -> None:
+@pytest.fixture(scope="module")
+def lost_and_wrong_type():
+    """One node run for two tests: first a std_msgs/String writer on the image topic's DDS name, then the
+    camera's images; once the first detection is back the camera goes quiet for 1.5 s (past --lost-after),
+    then sends again. The node must have neither reported the String nor stopped, and must say the
+    camera was lost and is back."""
     domain = 1 + (os.getpid() + 157) % 200
     # The camera goes quiet once the first detection is back: the node must not have reached its last
     # frame by then, also on a loaded machine where the detections come back late.
     proc = _node(domain, *RAW, "--lost-after", "0.5", "--max-frames", "6")
-    got, sent, err = _run_camera(domain, proc, False, [], pause=(1, 1.5))
-    assert proc.returncode == 0, err
+    keep: list = []
+
+    def wrong_type(domain: int) -> None:
+        # Cyclone DDS does not match a writer and a reader of different types, so the node gets nothing of it
+        other = Participant(domain, "jazzy")  # the camera's Domain (loopback config) is alive in this process
+        pub = other.publisher("/camera/color/image_raw", "std_msgs/msg/String", sensor_data_qos())
+        for _ in range(10):
+            pub.publish(T["std_msgs/msg/String"](data="not an image"))
+            time.sleep(0.05)
+        keep.append(other)
+
+    got, sent, err = _run_camera(domain, proc, False, [], pause=(1, 1.5), before=wrong_type)
+    return proc.returncode, got, sent, err
+
+
+def test_lost_camera_is_reported_and_waited_for(lost_and_wrong_type) -> None:
+    code, got, sent, err = lost_and_wrong_type
+    assert code == 0, err
     lost = err.find("camera lost")
     assert lost >= 0, err
     again = err.find("again after", lost)
@@ -365,25 +386,12 @@ def test_lost_camera_is_reported_and_waited_for() -> None:
     assert len(got["/egodist/detections"]) >= 3
 
 
-def test_wrong_type_on_the_image_topic_is_no_crash() -> None:
-    """A std_msgs/String writer on the image topic's DDS name (rt/camera/color/image_raw): Cyclone DDS
-    does not match a writer and a reader of different types, so the node gets nothing of it; it must
-    neither report nor stop, and the correct images that follow are processed."""
-    domain = 1 + (os.getpid() + 163) % 200
-    proc = _node(domain, *RAW, "--max-frames", "4")
-    keep: list = []
-
-    def wrong_type(domain: int) -> None:
-        other = Participant(domain, "jazzy")  # the camera's Domain (loopback config) is alive in this process
-        pub = other.publisher("/camera/color/image_raw", "std_msgs/msg/String", sensor_data_qos())
-        for _ in range(10):
-            pub.publish(T["std_msgs/msg/String"](data="not an image"))
-            time.sleep(0.05)
-        keep.append(other)
-
-    got, sent, err = _run_camera(domain, proc, False, [], before=wrong_type)
-    assert proc.returncode == 0, err
-    assert "4 images processed" in err and "Traceback" not in err, err
+def test_wrong_type_on_the_image_topic_is_no_crash(lost_and_wrong_type) -> None:
+    """A std_msgs/String writer on the image topic's DDS name (rt/camera/color/image_raw) is no crash and
+    no report, and the correct images that follow are processed."""
+    code, got, sent, err = lost_and_wrong_type
+    assert code == 0, err
+    assert "6 images processed" in err and "Traceback" not in err, err
     assert "skipped:" not in err, err  # nothing to report: the String never reached the node
     assert _stamps(got["/egodist/detections"]) <= sent
 
@@ -414,12 +422,50 @@ def test_mono8_mono16_and_png_images() -> None:
     assert _stamps(got["/egodist/detections"]) <= sent
 
 
-def test_two_people_make_a_group_with_a_join_goal() -> None:
+@pytest.fixture(scope="module")
+def two_people_with_web():
+    """One node run for two tests: two people facing each other in every image, the people and join goals
+    in base_footprint, and the live web view on, polled while the node runs."""
+    pytest.importorskip("aiohttp", reason="--web needs the 'web' extra")
+    import re
+    import threading
+    import urllib.request
+
     domain = 1 + (os.getpid() + 179) % 200
     proc = _node(domain, "--image-topic", "/camera/color/image_raw", "--hfov", "60", "--camera-height", "1.2",
-                 "--people-frame", "base_footprint", "--max-frames", "8")
-    got, sent, err = _run_camera(domain, proc, False, [], image=_two_people)
-    assert proc.returncode == 0, err
+                 "--people-frame", "base_footprint", "--max-frames", "12", "--web", "127.0.0.1:0")
+    seen: list[dict] = []
+
+    def watch(_domain: int) -> None:
+        assert proc.stderr is not None
+        url = None
+        for line in proc.stderr:  # said before the node spins
+            m = re.search(r"live view at (http://\S+)", line)
+            if m:
+                url = m.group(1)
+                break
+        assert url, "no 'live view at' on stderr"
+
+        def poll() -> None:
+            while proc.poll() is None:
+                try:
+                    with urllib.request.urlopen(url + "api/state", timeout=2) as r:
+                        rec = json.loads(r.read())
+                except OSError:
+                    return
+                if rec and rec.get("scene") and rec["scene"]["people"]:
+                    seen.append(rec)
+                time.sleep(0.1)
+
+        threading.Thread(target=poll, daemon=True).start()
+
+    got, sent, err = _run_camera(domain, proc, False, [], image=_two_people, before=watch)
+    return proc.returncode, got, sent, err, seen
+
+
+def test_two_people_make_a_group_with_a_join_goal(two_people_with_web) -> None:
+    code, got, sent, err, _ = two_people_with_web
+    assert code == 0, err
     assert "Traceback" not in err
     groups = got["/humans/interactions/groups"]
     assert groups, err
@@ -476,42 +522,9 @@ def test_the_camera_pitch_comes_from_the_robots_tf_static() -> None:
     assert zs and all(z == pytest.approx(pitched, abs=0.0015) for z in zs[1:])
 
 
-def test_the_web_view_shows_the_nodes_record_with_its_scene() -> None:
-    pytest.importorskip("aiohttp", reason="--web needs the 'web' extra")
-    import re
-    import threading
-    import urllib.request
-
-    domain = 1 + (os.getpid() + 211) % 200
-    proc = _node(domain, "--image-topic", "/camera/color/image_raw", "--hfov", "60", "--camera-height", "1.2",
-                 "--max-frames", "12", "--web", "127.0.0.1:0")
-    seen: list[dict] = []
-
-    def watch(_domain: int) -> None:
-        assert proc.stderr is not None
-        url = None
-        for line in proc.stderr:  # said before the node spins
-            m = re.search(r"live view at (http://\S+)", line)
-            if m:
-                url = m.group(1)
-                break
-        assert url, "no 'live view at' on stderr"
-
-        def poll() -> None:
-            while proc.poll() is None:
-                try:
-                    with urllib.request.urlopen(url + "api/state", timeout=2) as r:
-                        rec = json.loads(r.read())
-                except OSError:
-                    return
-                if rec and rec.get("scene") and rec["scene"]["people"]:
-                    seen.append(rec)
-                time.sleep(0.1)
-
-        threading.Thread(target=poll, daemon=True).start()
-
-    got, sent, err = _run_camera(domain, proc, False, [], image=_two_people, before=watch)
-    assert proc.returncode == 0, err
+def test_the_web_view_shows_the_nodes_record_with_its_scene(two_people_with_web) -> None:
+    code, _, _, err, seen = two_people_with_web
+    assert code == 0, err
     assert seen, "the web view never showed a record with a scene"
     rec = seen[-1]
     assert rec["image"] == "/camera/color/image_raw" and len(rec["people"]) == 2
