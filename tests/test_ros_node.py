@@ -425,16 +425,18 @@ def test_mono8_mono16_and_png_images() -> None:
 @pytest.fixture(scope="module")
 def two_people_with_web():
     """One node run for two tests: two people facing each other in every image, the people and join goals
-    in base_footprint, and the live web view on, polled while the node runs."""
-    pytest.importorskip("aiohttp", reason="--web needs the 'web' extra")
+    in base_footprint, and the live web view on (where the 'web' extra is installed), polled while the node
+    runs. ``seen`` is None without the web extra: the group test still runs, the web view's skips."""
+    import importlib.util
     import re
     import threading
     import urllib.request
 
+    web = importlib.util.find_spec("aiohttp") is not None
     domain = 1 + (os.getpid() + 179) % 200
     proc = _node(domain, "--image-topic", "/camera/color/image_raw", "--hfov", "60", "--camera-height", "1.2",
-                 "--people-frame", "base_footprint", "--max-frames", "12", "--web", "127.0.0.1:0")
-    seen: list[dict] = []
+                 "--people-frame", "base_footprint", "--max-frames", "12", *(["--web", "127.0.0.1:0"] if web else []))
+    seen: list[dict] | None = [] if web else None
 
     def watch(_domain: int) -> None:
         assert proc.stderr is not None
@@ -453,13 +455,13 @@ def two_people_with_web():
                         rec = json.loads(r.read())
                 except OSError:
                     return
-                if rec and rec.get("scene") and rec["scene"]["people"]:
+                if rec and rec.get("scene") and rec["scene"]["people"] and seen is not None:
                     seen.append(rec)
                 time.sleep(0.1)
 
         threading.Thread(target=poll, daemon=True).start()
 
-    got, sent, err = _run_camera(domain, proc, False, [], image=_two_people, before=watch)
+    got, sent, err = _run_camera(domain, proc, False, [], image=_two_people, before=watch if web else None)
     return proc.returncode, got, sent, err, seen
 
 
@@ -524,6 +526,8 @@ def test_the_camera_pitch_comes_from_the_robots_tf_static() -> None:
 
 def test_the_web_view_shows_the_nodes_record_with_its_scene(two_people_with_web) -> None:
     code, _, _, err, seen = two_people_with_web
+    if seen is None:
+        pytest.skip("--web needs the 'web' extra (aiohttp)")
     assert code == 0, err
     assert seen, "the web view never showed a record with a scene"
     rec = seen[-1]
