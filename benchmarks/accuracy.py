@@ -153,22 +153,39 @@ def leg_fusions(pose, cam):
     return out
 
 
-def synthetic_leg_check(n=600, seed=5):
-    """Per leg allowance: the fused intervals' coverage and bias on n real ANSUR II people standing as
-    people do (tests/test_population.py's draw: 2-10 m, yaw +-60, pitch 0-20 given, the assumed keypoint
-    noise) and on n walking (tests/postures.py's gait cycle, at a random phase, walking in any direction:
-    yaw +-180), as {population: {allowance: figures}}; None when the ANSUR II data are absent."""
+# Fold priors (egodist.distance.fused.FOLD_P) the fold table scores.
+FOLD_PRIORS = (0.0, 0.05, 0.1, 0.15, 0.2)
+
+
+def fold_fusions(pose, cam):
+    """The fused intervals of one pose at each candidate fold prior (JSON-ready; the depth does not change)."""
+    from egodist.distance.fused import fuse
+    from egodist.pose.undistort import undistort_pose
+
+    seen = undistort_pose(pose, cam)
+    out = {}
+    for p in FOLD_PRIORS:
+        f, _ = fuse(seen, cam, fold_p=p)
+        out[str(p)] = None if f is None else {"i68": f.interval68, "i95": f.interval95}
+    return out
+
+
+def _synthetic_draws(n, seed):
+    """{population: [(pose, camera, true depth)]}: n real ANSUR II people standing as people do
+    (tests/test_population.py's draw: 2-10 m, yaw +-60, pitch 0-20 given, the assumed keypoint noise), n
+    walking (tests/postures.py's gait cycle at a random phase, in any direction: yaw +-180) and n riding a
+    bicycle (tests/postures.py, in any direction: a posture the estimator reads as standing, mostly); None
+    when the ANSUR II data or the test helpers are absent."""
     import dataclasses
 
     sys.path.insert(0, str(ROOT / "tests"))
     try:
-        from postures import POSTURE_MAKERS, pitched, walking_at_random
+        from postures import POSTURE_MAKERS, pitched, riding_at_random, walking_at_random
         from skeletons import ansur_people, place, project, torso_depth
     except Exception:  # noqa: BLE001 - the data or the helpers absent: no check
         return None
     from egodist.camera import CameraModel
     from egodist.distance.cues import keypoint_sd_px
-    from egodist.distance.fused import fuse
     from egodist.pose.base import Pose
 
     if not (data_root() / "anthropometry" / "ANSUR_II_MALE_Public.csv").exists():
@@ -177,8 +194,9 @@ def synthetic_leg_check(n=600, seed=5):
     # person drawn (a keypoint the frame cuts off is not seen: egodist.distance.fused.at_frame_edge), with
     # the pixel floor of the keypoint noise of a 1280 px image.
     cam0 = CameraModel(fx=1000.0, fy=1000.0, cx=639.5, cy=639.5, image_size=(1280, 1280))
-    out: dict[str, dict[str, dict]] = {}
-    for population, make, yaw in (("standing", POSTURE_MAKERS["standing"], 60), ("walking", walking_at_random, 180)):
+    out = {}
+    for population, make, yaw in (("standing", POSTURE_MAKERS["standing"], 60), ("walking", walking_at_random, 180),
+                                  ("riding", riding_at_random, 180)):
         rng = np.random.default_rng(seed)
         draws = []
         for body in ansur_people(rng, n):
@@ -188,19 +206,92 @@ def synthetic_leg_check(n=600, seed=5):
             xy = project(pts, cy=cam0.cy) + rng.normal(0, 1, (17, 2)) * sd[:, None]
             draws.append((Pose(xy, np.full(17, 0.9), None, 0.9), dataclasses.replace(cam0, pitch_deg=pitch),
                           torso_depth(pts)))
-        out[population] = {}
-        for a in LEG_ALLOWANCES:
-            hits, errs = [], []
-            for pose, cam, zt in draws:
-                f, _ = fuse(pose, cam, leg_allowance=a)
-                if f is not None:
-                    hits.append((f.interval68[0] <= zt <= f.interval68[1],
-                                 f.interval95[0] <= zt <= f.interval95[1]))
-                    errs.append(math.log(f.depth_m / zt))
-            c68, c95 = np.mean(hits, axis=0)
-            out[population][str(a)] = {"n": len(hits), "cov68": float(c68), "cov95": float(c95),
-                                       "bias": float(np.expm1(np.mean(errs)))}
+        out[population] = draws
     return out
+
+
+def _synthetic_figures(draws, **fuse_args) -> dict:
+    """Coverage of both intervals, the 95% interval's misses (near, far) and the bias of the depth."""
+    from egodist.distance.fused import fuse
+
+    hits, errs, near, far = [], [], 0, 0
+    for pose, cam, zt in draws:
+        f, _ = fuse(pose, cam, **fuse_args)
+        if f is not None:
+            hits.append((f.interval68[0] <= zt <= f.interval68[1], f.interval95[0] <= zt <= f.interval95[1]))
+            near += zt < f.interval95[0]
+            far += zt > f.interval95[1]
+            errs.append(math.log(f.depth_m / zt))
+    c68, c95 = np.mean(hits, axis=0)
+    return {"n": len(hits), "cov68": float(c68), "cov95": float(c95), "bias": float(np.expm1(np.mean(errs))),
+            "near": near, "far": far}
+
+
+def synthetic_checks(n=600, seed=5):
+    """The synthetic populations' figures at each leg allowance and at each fold prior, as
+    {"leg": {population: {allowance: figures}}, "fold": {population: {prior: figures}}}; None without the data."""
+    draws = _synthetic_draws(n, seed)
+    if draws is None:
+        return None
+    return {"leg": {pop: {str(a): _synthetic_figures(d, leg_allowance=a) for a in LEG_ALLOWANCES}
+                    for pop, d in draws.items() if pop != "riding"},
+            "fold": {pop: {str(p): _synthetic_figures(d, fold_p=p) for p in FOLD_PRIORS} for pop, d in draws.items()}}
+
+
+def fold_table(rows_by_config, synthetic):
+    """Leave one dataset out for the fold prior: chosen on the other datasets' people (each of the intervals'
+    four tails nearest its nominal share), scored on the held-out one beside none and the shipped one; and
+    the synthetic populations at each prior: the shipped value is the smallest with which the riders' 95%
+    interval holds 95% of them, if the standing and walking populations stay within 3 points of 68% / 95%."""
+    from egodist.distance.fused import FOLD_P
+
+    shipped = str(FOLD_P)
+    lines = ["| config | held-out dataset | n | chosen on the others | cov68 at 0 / chosen / shipped | "
+             "cov95 at 0 / chosen / shipped | 95% misses near / far at 0 / chosen / shipped |", "|" + "---|" * 7]
+    for label, rows in rows_by_config.items():
+        people = [(family(r["dataset"]), r["gt_depth_m"], r["by_fold"]) for r in rows if r.get("by_fold")]
+
+        def figures(sel, p):
+            got = [(e[p], g) for _, g, e in sel if e.get(p)]
+            c68 = np.mean([i["i68"][0] <= g <= i["i68"][1] for i, g in got])
+            c95 = np.mean([i["i95"][0] <= g <= i["i95"][1] for i, g in got])
+            return c68, c95, sum(g < i["i95"][0] for i, g in got), sum(g > i["i95"][1] for i, g in got)
+
+        def tails(sel, p):  # each of the four tails' share against its nominal 15.87% / 2.5%
+            got = [(e[p], g) for _, g, e in sel if e.get(p)]
+            share = [np.mean([g < i[k][0] for i, g in got]) for k in ("i68", "i95")] + \
+                    [np.mean([g > i[k][1] for i, g in got]) for k in ("i68", "i95")]
+            return sum(abs(v - t) for v, t in zip(share, (0.1587, 0.025, 0.1587, 0.025), strict=True))
+
+        for held in sorted({f for f, *_ in people}):
+            others = [p for p in people if p[0] != held]
+            mine = [p for p in people if p[0] == held]
+            if not others or not mine:
+                continue
+            best = min((str(p) for p in FOLD_PRIORS), key=lambda p, o=others: (tails(o, p), float(p)))
+            fig = [figures(mine, p) for p in ("0.0", best, shipped)]
+            lines.append(f"| {label} | {held} | {len(mine)} | {best} | "
+                         + " / ".join(f"{100 * f[0]:.0f}%" for f in fig) + " | "
+                         + " / ".join(f"{100 * f[1]:.0f}%" for f in fig) + " | "
+                         + " / ".join(f"{f[2]}, {f[3]}" for f in fig) + " |")
+    if synthetic:
+        def ok(v):
+            return abs(v["cov68"] - 0.683) <= 0.03 and abs(v["cov95"] - 0.95) <= 0.03
+
+        lines += ["", "| fold prior | synthetic people standing / walking / riding | "
+                  "cov68 standing / walking / riding | cov95 standing / walking / riding | "
+                  "95% misses near, far: standing / walking / riding | standing and walking within 3 points | "
+                  "riders' 95% holds 95% |", "|---|---|---|---|---|---|---|"]
+        pops = [synthetic["fold"][k] for k in ("standing", "walking", "riding")]
+        for p in pops[0]:
+            v = [q[p] for q in pops]
+            mark = " (shipped)" if p == shipped else ""
+            lines.append(f"| {p}{mark} | {' / '.join(str(x['n']) for x in v)} | "
+                         + " / ".join(f"{100 * x['cov68']:.1f}%" for x in v) + " | "
+                         + " / ".join(f"{100 * x['cov95']:.1f}%" for x in v) + " | "
+                         + " / ".join(f"{x['near']}, {x['far']}" for x in v) + " | "
+                         f"{'yes' if ok(v[0]) and ok(v[1]) else 'no'} | {'yes' if v[2]['cov95'] >= 0.95 else 'no'} |")
+    return "\n".join(lines)
 
 
 def leg_lodo_table(rows_by_config, synthetic):
@@ -240,7 +331,7 @@ def leg_lodo_table(rows_by_config, synthetic):
         lines += ["", "| leg allowance | synthetic people standing / walking | cov68 standing / walking | "
                   "cov95 standing / walking | bias standing / walking | both within bounds |",
                   "|---|---|---|---|---|---|"]
-        stand, walk = synthetic["standing"], synthetic["walking"]
+        stand, walk = synthetic["leg"]["standing"], synthetic["leg"]["walking"]
         for a in stand:
             v, w = stand[a], walk[a]
             mark = " (shipped)" if a == shipped else ""
@@ -355,6 +446,7 @@ def run_config(frames, backend, label, undistort=True, camera_mode="truth", came
                 row.update(estimates(pose, cam))
                 row["by_noise_scale"] = scaled_fusions(pose, cam)
                 row["by_leg"] = leg_fusions(pose, cam)
+                row["by_fold"] = fold_fusions(pose, cam)
                 if frame.distortion is not None:
                     row["other"] = {"undistorted": not row["undistorted"], **estimates(pose, other)}
                 if frame.pitch_deg is not None:
@@ -808,6 +900,7 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     md = table(rows_by_config, timings)
     summary = {label: paired(rows) for label, rows in rows_by_config.items()}
+    synthetic = synthetic_checks()
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     machine = f"{platform.machine()}, {os.cpu_count()} CPU cores, {platform.python_version()}"
     lines = [f"# egodist accuracy benchmark\n\n{stamp}; {machine}; data {args.data}; "
@@ -879,7 +972,15 @@ def main(argv=None) -> int:
               "dataset. Chosen on the other datasets' people (smallest median |log error|), reported on the one "
               "held out; then the synthetic populations at each value, standing (as people do) and walking (a gait "
               "cycle, tests/postures.py): the shipped value is the largest that keeps both within bounds.", "",
-              leg_lodo_table(rows_by_config, synthetic_leg_check())]
+              leg_lodo_table(rows_by_config, synthetic),
+              "", "### Fold prior by leave-one-dataset-out", "",
+              "egodist.distance.fused.FOLD_P: the prior probability of a fold of the whole body the keypoints "
+              "cannot show (a rider over the bars, a crouch that still looks upright), the near-side tail of the "
+              "intervals (the depth does not change). Chosen on the other datasets' people (each of the intervals' "
+              "four tails nearest its nominal share: 15.87% / 2.5% on each side), reported on the one held out; "
+              "then the synthetic populations at each value: the shipped value is the smallest with which the "
+              "riders' 95% interval holds 95% of them, if standing and walking stay within 3 points of nominal.", "",
+              fold_table(rows_by_config, synthetic)]
     text = "\n".join(lines) + "\n"
     atomic_write_text(args.out / "accuracy.md", text)
     atomic_write_text(args.out / "people.jsonl", "".join(json.dumps(r, default=float) + "\n"

@@ -90,10 +90,10 @@ def test_population_alone_the_intervals_cover_at_least_nominal():
 def test_with_the_assumed_keypoint_noise_both_methods_cover_near_nominal():
     # 2000 real people standing as people do (knees and hips flexed up to 15-20 degrees), 2-10 m,
     # yaw +-60, below a camera pitched 0-20 degrees (given), keypoint noise at the level each
-    # method assumes. Measured (docs/accuracy.md "Population draws"): fused 66.9% / 94.2% (67.2% / 94.6%
-    # before the ankle's placement, population.KEYPOINT_PLACEMENT_M; 67.3% / 94.4% before the leg
-    # allowance, priors.LEG_ALLOWANCE_LOG), paper
-    # 66.9% / 95.8%: the goal, +-3 points of nominal, for both.
+    # method assumes. Measured (docs/accuracy.md "Population draws"): fused 68.0% / 95.1% with the fold's
+    # near tail (fused.FOLD_P; 66.9% / 94.2% without it, 67.2% / 94.6% before the ankle's placement,
+    # population.KEYPOINT_PLACEMENT_M; 67.3% / 94.4% before the leg allowance, priors.LEG_ALLOWANCE_LOG),
+    # paper 66.9% / 95.8%: the goal, +-3 points of nominal, for both.
     from egodist.distance.methods import METHODS
     from postures import POSTURE_MAKERS, pitched
 
@@ -146,8 +146,9 @@ def test_walking_people_are_covered_near_nominal_with_the_leg_allowance():
     # 600 real ANSUR II people walking (tests/postures.py's gait cycle at a random phase) in any direction,
     # 2-10 m, camera pitched 0-20 degrees (given), the assumed keypoint noise: the leg allowance
     # (priors.LEG_ALLOWANCE_LOG) is bounded by this population and the standing one together
-    # (benchmarks/accuracy.py "Leg allowance"; measured 68.2% / 95.3%, bias -0.6%; without the allowance
-    # 65.2% / 90.5%, +1.8%: the gait's geometry alone reads walkers about 2% far).
+    # (benchmarks/accuracy.py "Leg allowance"; measured 68.3% / 95.3%, bias -0.6%; without the allowance
+    # 65.2% / 90.5%, +1.8%: the gait's geometry alone reads walkers about 2% far). With the fold's near tail
+    # (fused.FOLD_P): 70.7% / 97.0%, the depth unchanged ("Fold prior": 0.15 would take the 68% to 71.8%).
     from postures import pitched, walking_at_random
 
     rng = np.random.default_rng(5)
@@ -189,3 +190,29 @@ def test_a_smoothed_track_keeps_the_person_constant_part_of_its_interval():
     assert np.mean(inside) >= 0.60
     assert np.mean(narrow_inside) < np.mean(inside) - 0.15  # all-noise smoothing is overconfident
     assert math.isfinite(np.mean(inside))
+
+
+@needs_ansur
+def test_riders_read_as_standing_are_covered_by_the_folds_near_tail():
+    # 300 real ANSUR II people riding a bicycle (tests/postures.py: seated 0.9 m up, thighs forward, leaning
+    # over the bars) in any direction, 2-10 m, pitch 0-20 given, the assumed keypoint noise: a posture the
+    # estimator reads as standing, mostly, whose every segment is foreshortened together. The fold's tail
+    # (fused.FOLD_P) is what holds them: measured 600 riders, 95% interval 95.7% with it, 78.7% without
+    # (benchmarks/accuracy.py "Fold prior"); this draw of 300: 93.3% and 73.3%. The depth does not change.
+    from postures import pitched, riding_at_random
+
+    rng = np.random.default_rng(5)
+    held = {0.0: [], None: []}
+    for body in ansur_people(rng, 300):
+        z, pitch = rng.uniform(2, 10), rng.uniform(0, 20)
+        pts = pitched(place(riding_at_random(rng, body), rng.uniform(-0.3, 0.3) * z, z, rng.uniform(-180, 180)),
+                      pitch)
+        pose, cam, zt = _pose(pts, rng, 1.0), dataclasses.replace(CAM, pitch_deg=pitch), torso_depth(pts)
+        got = {p: fuse(pose, cam, fold_p=p)[0] for p in held}
+        if got[None] is None:
+            continue
+        assert got[None].depth_m == got[0.0].depth_m
+        for p, f in got.items():
+            held[p].append(f.interval95[0] <= zt <= f.interval95[1])
+    assert len(held[None]) > 280
+    assert np.mean(held[None]) >= 0.92 and np.mean(held[0.0]) < 0.86

@@ -12,7 +12,10 @@ the posterior over log-depth is exact for the population (egodist.distance.poste
 2. The posterior from the clean cues and the population: its median is the depth, its 16/84% and
    2.5/97.5% quantiles the intervals, and the part of its variance that is the person's own size
    and proportions (the same in every frame: ``systematic_log_sd``) is reported apart from the
-   keypoint noise, so that a track's smoother never averages it away.
+   keypoint noise, so that a track's smoother never averages it away. A fold of the whole body that
+   the keypoints cannot show (a rider over the bars, a crouch that still looks upright) shortens
+   every cue together, which no cue's agreement can rule out: the intervals have a near-side tail
+   for it (FOLD_P, FOLD_SCALE); the depth is the median given the body the pose shows.
 
 Cues that share keypoints are correlated through the noise covariance, so ear-hip, which repeats
 ear-torso + shoulder-hip, is used only when one of them is missing.
@@ -147,6 +150,17 @@ P_SHORT = 0.2
 SHORT_SCALE = 0.25
 P_WRONG = 0.05
 WRONG_HALF_WIDTH = 2.0
+# A fold of the whole body that the keypoints cannot show: a rider leaning over the bars seen from behind,
+# a person seated or crouched whose 2D pose still looks upright, a torso leaning toward or away from the
+# camera. Every segment is then shortened together, so the cues agree and the robust step cannot see it;
+# the true depth is nearer than they say. The posterior gets a near-side tail: with probability FOLD_P the
+# whole body is shortened by an exponential amount of mean FOLD_SCALE in log (the same scale as one
+# segment's foreshortening, SHORT_SCALE). FOLD_P is the largest of 0, 0.05, 0.1, 0.15, 0.2 that keeps the
+# synthetic ANSUR II populations standing (as people do) and walking within 3 points of 68% and 95%
+# coverage (the bound of the leg allowance's choice, on coverage; benchmarks/accuracy.py "Fold prior"):
+# 0.15 takes the walkers' 68% interval to 71.8%. Not chosen on a real set (docs/accuracy.md).
+FOLD_P = 0.1
+FOLD_SCALE = SHORT_SCALE
 
 # A pose model cannot place a joint outside the frame: one the frame cuts off (the feet of a person
 # near the camera) is marked at the image's edge or a little inside, and the segments it ends read
@@ -173,7 +187,7 @@ def _rough_depth(cues: list[Cue], fx: float, fy: float) -> float:
 
 def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, *,
          noise_scale: float = NOISE_SCALE, population: Population = ADULTS,
-         leg_allowance: float = P.LEG_ALLOWANCE_LOG,
+         leg_allowance: float = P.LEG_ALLOWANCE_LOG, fold_p: float | None = None,
          equation1: Equation1 | None = None) -> tuple[Fusion | None, list[Cue]]:
     """(Fusion, cues) for one pose, or (None, cues) when no cue can be measured (or the posture
     refuses every one).
@@ -181,7 +195,9 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     With the camera's pitch known the cues are measured in the level view (egodist.distance.pitch) and
     every depth is the torso point's; the posture (egodist.distance.posture) gates the cues.
     ``leg_allowance``: the leg cues' allowance for legs as real scenes show them (priors.LEG_ALLOWANCE_LOG).
+    ``fold_p``: the prior probability of a fold of the whole body the keypoints cannot show (FOLD_P).
     ``equation1``: a fitted profile's, for the focal length of a camera without intrinsics (fx = k / L)."""
+    fold_p = FOLD_P if fold_p is None else fold_p
     fx, fy = focal_lengths(camera, equation1)
     level = level_view(pose, camera, fx, fy, min_score)
     seen = pose if level is None else level.pose
@@ -276,6 +292,12 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     if dof > 0 and (chi2 > dof + 2.0 * math.sqrt(2.0 * dof) or posture.folded) and med0 < mean_y:
         post = post.shifted(med0 - mean_y)
     med, lo68, hi68, lo95, hi95 = (float(q) for q in post.quantiles([0.5, 0.1587, 0.8413, 0.025, 0.975]))
+    if fold_p > 0:
+        # A fold of the whole body the keypoints cannot show (FOLD_P): the intervals get its near tail.
+        # The depth stays the median given the body the pose shows (nearly the mode with the tail too,
+        # whose low, wide density moves the median of a person standing straight ~0.8% nearer).
+        post = post.with_fold(fold_p, FOLD_SCALE)
+        lo68, hi68, lo95, hi95 = (float(q) for q in post.quantiles([0.1587, 0.8413, 0.025, 0.975]))
     i68, i95 = (lo68, hi68), (lo95, hi95)
     rejected: dict[int, str] = {i: cues[i].refused for i in range(len(cues)) if cues[i].refused}
     for i in keep:

@@ -22,7 +22,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import ndtr, ndtri
+from scipy.special import log_ndtr, ndtr, ndtri
 
 from egodist.distance.population import ADULTS, Population
 
@@ -31,18 +31,44 @@ SQRT_2PI = math.sqrt(2 * math.pi)
 
 @dataclass(frozen=True)
 class LogDepthPosterior:
-    """A mixture of normals over log-depth, and the systematic part of its variance."""
+    """A mixture of normals over log-depth, and the systematic part of its variance.
+
+    ``fold_p``, ``fold_scale``: with probability ``fold_p`` the whole body is shorter in the image than
+    its cues' lengths say by a common factor the keypoints cannot show (a body leaning or folded out of
+    the image plane as one: a rider over the bars, a person seated or crouched whose pose still looks
+    upright), by an exponential amount of mean ``fold_scale`` in log: the true depth is then that much
+    NEARER. Each component is then (1 - p) N(m, v) + p (N(m, v) - Exp). 0: no such tail."""
 
     weights: np.ndarray
     means: np.ndarray
     variances: np.ndarray
     systematic_variances: np.ndarray  # per component: size, proportions, convention
+    fold_p: float = 0.0
+    fold_scale: float = 0.0
 
     def shifted(self, dx: float) -> LogDepthPosterior:
-        return LogDepthPosterior(self.weights, self.means + dx, self.variances, self.systematic_variances)
+        return LogDepthPosterior(self.weights, self.means + dx, self.variances, self.systematic_variances,
+                                 self.fold_p, self.fold_scale)
+
+    def with_fold(self, p: float, scale: float) -> LogDepthPosterior:
+        return LogDepthPosterior(self.weights, self.means, self.variances, self.systematic_variances, p, scale)
+
+    def _cdf_dens(self, x: np.ndarray, sd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The mixture's CDF and density at each x (n,), as arrays (n,)."""
+        z = (x[:, None] - self.means) / sd
+        cdf = ndtr(z)
+        dens = np.exp(-0.5 * z * z) / (sd * SQRT_2PI)
+        if self.fold_p > 0:
+            # N - F, F ~ Exp(rate lam): CDF = Phi(z) + exp(lam (x - m) + lam^2 v / 2) Phi(-z - lam sd), and
+            # its density lam exp(...) Phi(...) (the Phi(z) terms' densities cancel)
+            lam = 1.0 / self.fold_scale
+            tail = np.exp(lam * (x[:, None] - self.means) + 0.5 * lam * lam * sd * sd + log_ndtr(-z - lam * sd))
+            cdf = cdf + self.fold_p * tail
+            dens = (1.0 - self.fold_p) * dens + self.fold_p * lam * tail
+        return cdf @ self.weights, dens @ self.weights
 
     def cdf(self, x: float) -> float:
-        return float(self.weights @ ndtr((x - self.means) / np.sqrt(self.variances)))
+        return float(self._cdf_dens(np.array([float(x)]), np.sqrt(self.variances))[0][0])
 
     def quantile(self, p: float) -> float:
         return float(self.quantiles([p])[0])
@@ -55,37 +81,63 @@ class LogDepthPosterior:
         sd = np.sqrt(self.variances)
         if not (np.isfinite(self.means).all() and np.isfinite(sd).all() and np.isfinite(self.weights).all()):
             return np.full(ps.shape, math.nan)  # degenerate keypoints: the caller reports no distance
-        lo, hi = float(np.min(self.means - 9 * sd)), float(np.max(self.means + 9 * sd))
+        reach = 9 * sd + (40 * self.fold_scale if self.fold_p > 0 else 0.0)
+        lo, hi = float(np.min(self.means - reach)), float(np.max(self.means + 9 * sd))
         x = np.clip(self.mean + math.sqrt(self.variance) * ndtri(ps), lo, hi)
-        norm = sd * SQRT_2PI
-        with np.errstate(divide="ignore", invalid="ignore"):
-            for _ in range(20):
-                z = (x[:, None] - self.means) / sd
-                f = ndtr(z) @ self.weights - ps
-                dens = (np.exp(-0.5 * z * z) / norm) @ self.weights
-                step = f / dens
-                x = np.clip(x - step, lo, hi)
-                if np.all(np.abs(step) < 1e-10):
-                    break
-        for i in np.flatnonzero(~np.isfinite(x) | (np.abs(ndtr((x[:, None] - self.means) / sd) @ self.weights
-                                                          - ps) > 1e-9)):
+        if self.fold_p == 0:
+            norm = sd * SQRT_2PI
+            with np.errstate(divide="ignore", invalid="ignore"):
+                for _ in range(20):
+                    z = (x[:, None] - self.means) / sd
+                    f = ndtr(z) @ self.weights - ps
+                    dens = (np.exp(-0.5 * z * z) / norm) @ self.weights
+                    step = f / dens
+                    x = np.clip(x - step, lo, hi)
+                    if np.all(np.abs(step) < 1e-10):
+                        break
+        else:  # Newton kept inside a bracket that every step narrows (the tail makes the CDF skewed)
+            below, above = np.full(ps.shape, lo), np.full(ps.shape, hi)
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                for _ in range(40):
+                    f, dens = self._cdf_dens(x, sd)
+                    f = f - ps
+                    below, above = np.where(f < 0, x, below), np.where(f > 0, x, above)
+                    new = x - f / dens
+                    out = ~((new >= below) & (new <= above))  # NaN too
+                    new[out] = 0.5 * (below[out] + above[out])
+                    done = np.abs(new - x) < 1e-10
+                    x = new
+                    if np.all(done):
+                        break
+        with np.errstate(over="ignore", invalid="ignore"):
+            off = ~np.isfinite(x) | (np.abs(self._cdf_dens(np.nan_to_num(x), sd)[0] - ps) > 1e-9)
+        for i in np.flatnonzero(off):
             from scipy.optimize import brentq  # rarely needed; scipy.optimize costs every command's start
 
             x[i] = brentq(lambda v, p=ps[i]: self.cdf(v) - p, lo, hi, xtol=1e-12)
         return x
 
     @property
+    def _fold_moments(self) -> tuple[float, float]:
+        """Mean and variance of the fold's shift (-B F, B ~ Bernoulli(p), F ~ Exp(mean scale))."""
+        p, s = self.fold_p, self.fold_scale
+        return -p * s, 2 * p * s * s - (p * s) ** 2
+
+    @property
     def mean(self) -> float:
-        return float(self.weights @ self.means)
+        return float(self.weights @ self.means) + self._fold_moments[0]
 
     @property
     def variance(self) -> float:
-        return float(self.weights @ (self.variances + (self.means - self.mean) ** 2))
+        m = float(self.weights @ self.means)
+        return float(self.weights @ (self.variances + (self.means - m) ** 2)) + self._fold_moments[1]
 
     @property
     def systematic_variance(self) -> float:
-        """Person-constant variance: each component's systematic part plus the spread between components."""
-        return float(self.weights @ (self.systematic_variances + (self.means - self.mean) ** 2))
+        """Person-constant variance: each component's systematic part plus the spread between components,
+        and the fold (a posture that stays with the person)."""
+        m = float(self.weights @ self.means)
+        return float(self.weights @ (self.systematic_variances + (self.means - m) ** 2)) + self._fold_moments[1]
 
     @property
     def random_variance(self) -> float:
