@@ -155,10 +155,11 @@ WRONG_HALF_WIDTH = 2.0
 # camera. Every segment is then shortened together, so the cues agree and the robust step cannot see it;
 # the true depth is nearer than they say. The posterior gets a near-side tail: with probability FOLD_P the
 # whole body is shortened by an exponential amount of mean FOLD_SCALE in log (the same scale as one
-# segment's foreshortening, SHORT_SCALE). FOLD_P is the largest of 0, 0.05, 0.1, 0.15, 0.2 that keeps the
-# synthetic ANSUR II populations standing (as people do) and walking within 3 points of 68% and 95%
-# coverage (the bound of the leg allowance's choice, on coverage; benchmarks/accuracy.py "Fold prior"):
-# 0.15 takes the walkers' 68% interval to 71.8%. Not chosen on a real set (docs/accuracy.md).
+# segment's foreshortening, SHORT_SCALE). FOLD_P is the smallest of 0, 0.05, 0.1, 0.15, 0.2 with which the
+# synthetic riders' 95% interval holds 95% of them (78.7% at 0, 95.7% at 0.1), provided the synthetic
+# standing (as people do) and walking populations stay within 3 points of 68% and 95% (the leg allowance's
+# bound, on coverage; 0.15 takes the walkers' 68% to 71.8%): benchmarks/accuracy.py "Fold prior". Derived
+# from the synthetic populations, not chosen on a real set; held out on every one (docs/accuracy.md).
 FOLD_P = 0.1
 FOLD_SCALE = SHORT_SCALE
 
