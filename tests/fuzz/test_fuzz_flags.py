@@ -66,3 +66,23 @@ def test_the_types_refuse_what_python_float_accepts():
     assert _args.int_range(64, 2048, multiple_of=32)("96") == 96
     with pytest.raises(Exception, match="not a whole number"):
         _args.positive_int()("3.0")
+
+
+EMPTY_INPUT = [("estimate", "PATH"), ("scene", "PATH"), ("run", "SOURCE"), ("collect", "SOURCE"), ("fit", "SAMPLES"),
+               ("analyze", "SAMPLES"), ("report", "SAMPLES")]
+
+
+@pytest.mark.parametrize("cmd,what", EMPTY_INPUT, ids=[c for c, _ in EMPTY_INPUT])
+@pytest.mark.parametrize("empty", ["", "  "])
+def test_an_empty_input_is_a_usage_error_not_the_current_folder(cli, tmp_path, monkeypatch, cmd, what, empty):
+    # An unset shell variable ("$VIDEO") gives an empty argument: it must not mean the current folder, whose
+    # images would then be processed. Here the current folder holds a real photo that must stay unread.
+    import shutil
+
+    from fuzzkit import PHOTO
+
+    shutil.copy(PHOTO, tmp_path / "photo.jpg")
+    monkeypatch.chdir(tmp_path)
+    r = cli(cmd, empty, "--hfov", "60", "--out", tmp_path / "out.jsonl").check(2)
+    assert f"argument {what}: an empty path" in r.err and f"usage: egodist {cmd} " in r.err, r.err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["photo.jpg"]

@@ -91,6 +91,17 @@ def int_range(lo: int | None = None, hi: int | None = None, *, multiple_of: int 
     return parse
 
 
+def input_path(text: str) -> str:
+    """An input as given (file, folder, camera index or URL), refused when empty: an unset shell variable
+    ("$VIDEO") would otherwise name the current folder and process whatever images are in it."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"an empty path ({text!r}): an unset shell variable?")
+    return text
+
+
+input_path.__name__ = "path"
+
+
 def positive_int(hi: int | None = None, unit: str = "") -> Callable[[str], int]:
     """A whole number >= 1 (and <= hi)."""
     return int_range(1, hi, unit=unit)
@@ -314,7 +325,7 @@ def make_backend(args: argparse.Namespace) -> PoseBackend:
 
 def add_input_arguments(parser: argparse.ArgumentParser) -> None:
     """Images and folders, or OpenPose keypoints instead of running a model."""
-    parser.add_argument("paths", nargs="*", metavar="PATH", help="image files and folders (recursive)")
+    parser.add_argument("paths", nargs="*", metavar="PATH", type=input_path, help="image files and folders (recursive)")
     parser.add_argument("--keypoints", metavar="DIR",
                         help="read OpenPose JSON (<image stem>_keypoints.json, BODY_25 or COCO-18) instead of "
                              "running a model")

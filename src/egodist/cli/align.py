@@ -11,6 +11,7 @@ from egodist.calibration.align import AGAINST, METHODS, aligned_profile, fit_ali
 from egodist.calibration.refusal import Refused
 from egodist.camera import CameraError
 from egodist.cli import _calib
+from egodist.cli._args import input_path
 from egodist.distance.equation1 import Alignment
 from egodist.distance.profiles import Profile, save_profile
 from egodist.distance.profiles import load_profile as read_profile
@@ -39,8 +40,9 @@ def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("align", help="store a depth -> true distance alignment in a camera profile",
                        description=__doc__.replace("``", ""), epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("profile", metavar="PROFILE", help="camera profile written by egodist fit")
-    p.add_argument("samples", nargs="+", metavar="SAMPLES", help="laboratory samples CSV file(s) with true_distance_m")
+    p.add_argument("profile", metavar="PROFILE", type=input_path, help="camera profile written by egodist fit")
+    p.add_argument("samples", nargs="+", metavar="SAMPLES", type=input_path,
+                   help="laboratory samples CSV file(s) with true_distance_m")
     p.add_argument("--method", choices=METHODS, default="means",
                    help="means: line through the per-key-distance means (paper; default); samples: least squares "
                         "over every sample")

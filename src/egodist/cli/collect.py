@@ -7,7 +7,7 @@ import math
 import sys
 from pathlib import Path
 
-from egodist.cli._args import add_pose_arguments, make_backend
+from egodist.cli._args import add_pose_arguments, input_path, make_backend
 
 EXAMPLES = """examples:
   egodist collect corridor.bag --out samples.csv
@@ -71,7 +71,7 @@ def register(sub) -> argparse.ArgumentParser:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("source", metavar="SOURCE",
+    p.add_argument("source", metavar="SOURCE", type=input_path,
                    help="folder of colour + depth images, TUM RGB-D folder, ROS bag (.bag, ROS 2 bag folder), "
                         "or a camera: realsense[:SERIAL], openni2[:INDEX]")
     p.add_argument("--out", required=True, metavar="SAMPLES.csv", help="samples CSV to write (appended frame by frame)")

@@ -18,7 +18,7 @@ from egodist.calibration.fit import (
 )
 from egodist.camera import DISTORTION_ALIASES, DISTORTION_MODELS, CameraError, CameraModel
 from egodist.cli import _calib
-from egodist.cli._args import camera_from_flags, dist_values, k_values
+from egodist.cli._args import camera_from_flags, dist_values, input_path, k_values
 from egodist.distance.profiles import BUILTIN_CAMERAS, camera_part, save_profile
 from egodist.errors import EXIT_OK, EXIT_USAGE
 
@@ -51,7 +51,8 @@ def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("fit", help="fit Equation (1) to calibration samples, write a camera profile",
                        description=__doc__.replace("``", ""), epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("samples", nargs="+", metavar="SAMPLES", help="samples CSV file(s) written by egodist collect")
+    p.add_argument("samples", nargs="+", metavar="SAMPLES", type=input_path,
+                   help="samples CSV file(s) written by egodist collect")
     p.add_argument("--depth", choices=("patch", "pixel"), default="patch",
                    help="depth column used as d: 5x5 patch mean (default) or single torso pixel")
     p.add_argument("--form", choices=tuple(FORMS), default="paper",

@@ -15,7 +15,13 @@ from egodist.batch.one_source import stream_until_stopped as _stream_until_stopp
 from egodist.camera import CameraError
 from egodist.camera.extrinsics import scene_pitch_deg
 from egodist.cli import _args
-from egodist.cli._args import add_camera_arguments, add_pose_arguments, add_scene_arguments, add_tf_arguments
+from egodist.cli._args import (
+    add_camera_arguments,
+    add_pose_arguments,
+    add_scene_arguments,
+    add_tf_arguments,
+    input_path,
+)
 from egodist.cli._run_settings import pipeline_settings_from_args, source_settings_from_args
 from egodist.errors import EXIT_SOME_FAILED, OutputError
 
@@ -72,7 +78,7 @@ def register(sub) -> argparse.ArgumentParser:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("source", metavar="SOURCE", nargs="+",
+    p.add_argument("source", metavar="SOURCE", nargs="+", type=input_path,
                    help="video file, image folder, camera index (0, 1, ...), stream URL (rtsp://, http://...), or an "
                         "RGB-D source of 'egodist collect' (ROS bag, TUM RGB-D or color/+depth/ folder, realsense, "
                         "openni2): then the depth sensor's reading at each torso point is logged beside the estimate; "
