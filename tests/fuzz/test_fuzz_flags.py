@@ -86,3 +86,17 @@ def test_an_empty_input_is_a_usage_error_not_the_current_folder(cli, tmp_path, m
     r = cli(cmd, empty, "--hfov", "60", "--out", tmp_path / "out.jsonl").check(2)
     assert f"argument {what}: an empty path" in r.err and f"usage: egodist {cmd} " in r.err, r.err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["photo.jpg"]
+
+
+EMPTY_FLAG = [("estimate", f) for f in ("--out", "--csv", "--annotate", "--intrinsics", "--profile", "--keypoints",
+                                        "--model")] + \
+             [("scene", f) for f in ("--out", "--plot", "--annotate")] + \
+             [("run", f) for f in ("--out", "--video-out", "--bag-out")]
+
+
+@pytest.mark.parametrize("cmd,flag", EMPTY_FLAG, ids=[f"{c}{f}" for c, f in EMPTY_FLAG])
+def test_an_empty_path_for_a_flag_is_a_usage_error_not_the_default(cli, tmp_path, astronaut_path, cmd, flag):
+    # "--out $OUT" with OUT unset: not stdout, not "no annotations", not the current folder: refused.
+    r = cli(cmd, astronaut_path, "--hfov", "60", flag, "", "--quiet").check(2)
+    assert f"argument {flag}: an empty path" in r.err and f"usage: egodist {cmd} " in r.err, r.err
+    assert r.out == "" and list(tmp_path.iterdir()) == []

@@ -91,15 +91,16 @@ def int_range(lo: int | None = None, hi: int | None = None, *, multiple_of: int 
     return parse
 
 
-def input_path(text: str) -> str:
-    """An input as given (file, folder, camera index or URL), refused when empty: an unset shell variable
-    ("$VIDEO") would otherwise name the current folder and process whatever images are in it."""
+def path_arg(text: str) -> str:
+    """A path (or camera index or URL) as given, refused when empty: an unset shell variable ("$VIDEO")
+    would otherwise name the current folder (an input: whatever images are in it) or quietly turn an
+    output off."""
     if not text.strip():
         raise argparse.ArgumentTypeError(f"an empty path ({text!r}): an unset shell variable?")
     return text
 
 
-input_path.__name__ = "path"
+path_arg.__name__ = "path"
 
 
 def positive_int(hi: int | None = None, unit: str = "") -> Callable[[str], int]:
@@ -180,8 +181,8 @@ def add_camera_arguments(parser: argparse.ArgumentParser) -> None:
     grp = parser.add_argument_group("camera (one of)")
     g = grp.add_mutually_exclusive_group()
     g.add_argument("--camera", metavar="NAME", help="built-in camera: xtion-pro (the paper's fit)")
-    g.add_argument("--profile", metavar="FILE", help="camera profile JSON written by 'egodist fit'")
-    g.add_argument("--intrinsics", metavar="FILE",
+    g.add_argument("--profile", type=path_arg, metavar="FILE", help="camera profile JSON written by 'egodist fit'")
+    g.add_argument("--intrinsics", type=path_arg, metavar="FILE",
                    help="a calibration file: ROS camera_info YAML, OpenCV FileStorage YAML/XML "
                         "(camera_matrix, distortion_coefficients), an egodist profile, or a ROS bag (its "
                         "CameraInfo); the format is read from the content")
@@ -265,7 +266,7 @@ def add_pose_arguments(parser: argparse.ArgumentParser, *, method: bool = True) 
     g.add_argument("--backend", choices=("movenet", "yolo"), default="movenet",
                    help="pose model: movenet (bundled, default) or yolo (YOLO11n-pose, AGPL, needs egodist[yolo] "
                         "and 'egodist models export-yolo' once)")
-    g.add_argument("--model", metavar="PATH",
+    g.add_argument("--model", type=path_arg, metavar="PATH",
                    help="your own model file: MoveNet MultiPose .tflite, or the YOLO .onnx with --backend yolo")
     g.add_argument("--input-size", type=INPUT_SIZE, default=None, metavar="PX",
                    help="long side of the model input, a multiple of 32 from 64 to 2048 (default 384 MoveNet, "
@@ -325,8 +326,8 @@ def make_backend(args: argparse.Namespace) -> PoseBackend:
 
 def add_input_arguments(parser: argparse.ArgumentParser) -> None:
     """Images and folders, or OpenPose keypoints instead of running a model."""
-    parser.add_argument("paths", nargs="*", metavar="PATH", type=input_path, help="image files and folders (recursive)")
-    parser.add_argument("--keypoints", metavar="DIR",
+    parser.add_argument("paths", nargs="*", metavar="PATH", type=path_arg, help="image files and folders (recursive)")
+    parser.add_argument("--keypoints", type=path_arg, metavar="DIR",
                         help="read OpenPose JSON (<image stem>_keypoints.json, BODY_25 or COCO-18) instead of "
                              "running a model")
     parser.add_argument("--image-size", metavar="WxH",

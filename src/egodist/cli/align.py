@@ -11,7 +11,7 @@ from egodist.calibration.align import AGAINST, METHODS, aligned_profile, fit_ali
 from egodist.calibration.refusal import Refused
 from egodist.camera import CameraError
 from egodist.cli import _calib
-from egodist.cli._args import input_path
+from egodist.cli._args import path_arg
 from egodist.distance.equation1 import Alignment
 from egodist.distance.profiles import Profile, save_profile
 from egodist.distance.profiles import load_profile as read_profile
@@ -40,8 +40,8 @@ def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("align", help="store a depth -> true distance alignment in a camera profile",
                        description=__doc__.replace("``", ""), epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("profile", metavar="PROFILE", type=input_path, help="camera profile written by egodist fit")
-    p.add_argument("samples", nargs="+", metavar="SAMPLES", type=input_path,
+    p.add_argument("profile", metavar="PROFILE", type=path_arg, help="camera profile written by egodist fit")
+    p.add_argument("samples", nargs="+", metavar="SAMPLES", type=path_arg,
                    help="laboratory samples CSV file(s) with true_distance_m")
     p.add_argument("--method", choices=METHODS, default="means",
                    help="means: line through the per-key-distance means (paper; default); samples: least squares "
@@ -50,7 +50,8 @@ def register(sub) -> argparse.ArgumentParser:
                    help="sensor: align the depth reading (paper; default); estimate: align the profile's own "
                         "distance from D_et")
     p.add_argument("--depth", choices=("patch", "pixel"), default="patch", help="depth column (default patch)")
-    p.add_argument("--out", metavar="FILE", help="write the aligned profile here instead of rewriting PROFILE")
+    p.add_argument("--out", type=path_arg, metavar="FILE",
+                   help="write the aligned profile here instead of rewriting PROFILE")
     _calib.add_skip_limit(p)
     p.set_defaults(func=run)
     return p

@@ -7,7 +7,7 @@ import argparse
 from egodist.calibration.analyze import analyze, format_text
 from egodist.calibration.refusal import Refused
 from egodist.cli import _calib
-from egodist.cli._args import input_path
+from egodist.cli._args import path_arg
 from egodist.errors import EXIT_OK, EXIT_USAGE
 
 EPILOG = """examples:
@@ -25,11 +25,11 @@ def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("analyze", help="noise analysis of a laboratory set (people at known distances)",
                        description=__doc__.replace("``", ""), epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("samples", nargs="+", metavar="SAMPLES", type=input_path,
+    p.add_argument("samples", nargs="+", metavar="SAMPLES", type=path_arg,
                    help="samples CSV file(s) with true_distance_m")
     p.add_argument("--depth", choices=("patch", "pixel"), default="patch",
                    help="depth column whose natural noise is analysed (default patch)")
-    p.add_argument("--json", metavar="FILE", help="write the analysis as JSON")
+    p.add_argument("--json", type=path_arg, metavar="FILE", help="write the analysis as JSON")
     _calib.add_skip_limit(p)
     p.set_defaults(func=run)
     return p

@@ -7,7 +7,7 @@ import math
 import sys
 from pathlib import Path
 
-from egodist.cli._args import add_pose_arguments, input_path, make_backend
+from egodist.cli._args import add_pose_arguments, make_backend, path_arg
 
 EXAMPLES = """examples:
   egodist collect corridor.bag --out samples.csv
@@ -71,10 +71,11 @@ def register(sub) -> argparse.ArgumentParser:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("source", metavar="SOURCE", type=input_path,
+    p.add_argument("source", metavar="SOURCE", type=path_arg,
                    help="folder of colour + depth images, TUM RGB-D folder, ROS bag (.bag, ROS 2 bag folder), "
                         "or a camera: realsense[:SERIAL], openni2[:INDEX]")
-    p.add_argument("--out", required=True, metavar="SAMPLES.csv", help="samples CSV to write (appended frame by frame)")
+    p.add_argument("--out", type=path_arg, required=True, metavar="SAMPLES.csv",
+                   help="samples CSV to write (appended frame by frame)")
     p.add_argument("--resume", action="store_true",
                    help="continue an existing --out: frames of SOURCE already in it are not collected again "
                         "(also how to add another recording to a file)")
@@ -101,13 +102,14 @@ def register(sub) -> argparse.ArgumentParser:
                    help="cameras: stop after this long (default: until Ctrl-C)")
     g.add_argument("--source-name", metavar="NAME",
                    help="the 'source' column (default: the recording's file or folder name, or the camera)")
-    g.add_argument("--intrinsics", metavar="FILE",
+    g.add_argument("--intrinsics", type=path_arg, metavar="FILE",
                    help="the colour camera's calibration (ROS camera_info YAML, OpenCV FileStorage YAML/XML, a "
                         "profile), checked before any work and named in the 'egodist fit' command printed at the end "
                         "in place of the source's own intrinsics")
     add_pose_arguments(p, method=False)  # no --method: a sample is the paper's D_et, whatever run uses
     g = p.add_argument_group("audit")
-    g.add_argument("--snapshots", metavar="DIR", help="write the annotated frames that produced rows here")
+    g.add_argument("--snapshots", type=path_arg, metavar="DIR",
+                   help="write the annotated frames that produced rows here")
     g.add_argument("--blur-faces", action="store_true", help="blur each head in the snapshots (as the paper did)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

@@ -10,6 +10,7 @@ from egodist.cli._args import (
     add_input_arguments,
     add_pose_arguments,
     add_scene_arguments,
+    path_arg,
 )
 
 EXAMPLES = """examples:
@@ -57,9 +58,10 @@ def register(sub) -> argparse.ArgumentParser:
     add_input_arguments(p)
     add_camera_arguments(p)
     add_pose_arguments(p)
-    p.add_argument("--out", metavar="FILE", help="JSON Lines output, one object per image (default: stdout)")
-    p.add_argument("--csv", metavar="FILE", help="CSV output, one row per person")
-    p.add_argument("--annotate", metavar="DIR", help="write annotated images (Figure 1 style) here")
+    p.add_argument("--out", type=path_arg, metavar="FILE",
+                   help="JSON Lines output, one object per image (default: stdout)")
+    p.add_argument("--csv", type=path_arg, metavar="FILE", help="CSV output, one row per person")
+    p.add_argument("--annotate", type=path_arg, metavar="DIR", help="write annotated images (Figure 1 style) here")
     p.add_argument("--scene", action="store_true",
                    help="add the social scene (floor positions, orientations, zones, groups) to each record; "
                         "with --annotate also a bird's-eye PNG (see 'egodist scene')")

@@ -18,7 +18,7 @@ from egodist.calibration.fit import (
 )
 from egodist.camera import DISTORTION_ALIASES, DISTORTION_MODELS, CameraError, CameraModel
 from egodist.cli import _calib
-from egodist.cli._args import camera_from_flags, dist_values, input_path, k_values
+from egodist.cli._args import camera_from_flags, dist_values, k_values, path_arg
 from egodist.distance.profiles import BUILTIN_CAMERAS, camera_part, save_profile
 from egodist.errors import EXIT_OK, EXIT_USAGE
 
@@ -51,7 +51,7 @@ def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("fit", help="fit Equation (1) to calibration samples, write a camera profile",
                        description=__doc__.replace("``", ""), epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("samples", nargs="+", metavar="SAMPLES", type=input_path,
+    p.add_argument("samples", nargs="+", metavar="SAMPLES", type=path_arg,
                    help="samples CSV file(s) written by egodist collect")
     p.add_argument("--depth", choices=("patch", "pixel"), default="patch",
                    help="depth column used as d: 5x5 patch mean (default) or single torso pixel")
@@ -61,9 +61,9 @@ def register(sub) -> argparse.ArgumentParser:
                    help="robust loss instead of plain least squares")
     p.add_argument("--f-scale", type=_calib.positive_px, default=1.0, metavar="PX",
                    help="residual (D_et pixels) beyond which the robust loss down-weights (default 1.0)")
-    p.add_argument("--out", metavar="PROFILE.json", help="write the camera profile here")
+    p.add_argument("--out", type=path_arg, metavar="PROFILE.json", help="write the camera profile here")
     g = p.add_argument_group("intrinsics (one of)").add_mutually_exclusive_group()
-    g.add_argument("--intrinsics", metavar="FILE", default=None,
+    g.add_argument("--intrinsics", type=path_arg, metavar="FILE", default=None,
                    help="copy fx, fy, cx, cy (scaled to the samples' image size) and the distortion into the profile "
                         "from a calibration file (ROS camera_info YAML, OpenCV FileStorage YAML/XML, a profile), "
                         "a ROS bag's CameraInfo or a built-in camera (xtion-pro), so estimates also get range and "
@@ -76,7 +76,7 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--dist-model", default=None, metavar="MODEL", choices=(*DISTORTION_MODELS, *DISTORTION_ALIASES),
                    help="with --dist: plumb_bob (default), rational_polynomial or equidistant")
     p.add_argument("--name", default=None, help="camera name stored in the profile (default: the file's stem)")
-    p.add_argument("--json", metavar="FILE", help="write all fit results as JSON")
+    p.add_argument("--json", type=path_arg, metavar="FILE", help="write all fit results as JSON")
     _calib.add_skip_limit(p)
     p.set_defaults(func=run)
     return p

@@ -7,7 +7,7 @@ import sys
 
 from egodist.calibration import report
 from egodist.cli import _calib
-from egodist.cli._args import input_path
+from egodist.cli._args import path_arg
 from egodist.errors import EXIT_OK, EXIT_USAGE, OutputError
 
 EPILOG = """examples:
@@ -31,8 +31,9 @@ def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("report", help="calibration report: HTML page and Markdown with figures",
                        description=__doc__.replace("``", ""), epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("samples", nargs="+", metavar="SAMPLES", type=input_path, help="samples CSV file(s)")
-    p.add_argument("--out", required=True, metavar="DIR", help="directory for report.html, report.md and figures")
+    p.add_argument("samples", nargs="+", metavar="SAMPLES", type=path_arg, help="samples CSV file(s)")
+    p.add_argument("--out", type=path_arg, required=True, metavar="DIR",
+                   help="directory for report.html, report.md and figures")
     p.add_argument("--depth", choices=("patch", "pixel"), default="patch", help="depth column (default patch)")
     p.add_argument("--robust", choices=("soft_l1", "huber"), default=None, help="robust loss for the fit")
     p.add_argument("--f-scale", type=_calib.positive_px, default=1.0, metavar="PX",

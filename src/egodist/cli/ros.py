@@ -18,6 +18,7 @@ from egodist.cli._args import (
     add_tf_arguments,
     camera_from_args,
     check_scene_arguments,
+    path_arg,
 )
 
 EXAMPLES = """examples:
@@ -70,7 +71,7 @@ def register(sub) -> argparse.ArgumentParser:
     r.add_argument("--ros-distro", choices=("jazzy", "humble"), default="jazzy",
                    help="message definitions of this ROS 2 distro (default jazzy)")
     r.add_argument("--node-name", default="egodist", metavar="NAME", help="the node's name (default egodist)")
-    r.add_argument("--params-file", metavar="FILE.yaml",
+    r.add_argument("--params-file", type=path_arg, metavar="FILE.yaml",
                    help="ROS 2 parameters YAML: NODE_NAME: {ros__parameters: {flag_name: value}}; flags win")
     r.add_argument("--people-frame", metavar="FRAME",
                    help="give /people and join goals in this floor frame (REP 103, origin below the camera at "

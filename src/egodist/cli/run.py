@@ -15,13 +15,7 @@ from egodist.batch.one_source import stream_until_stopped as _stream_until_stopp
 from egodist.camera import CameraError
 from egodist.camera.extrinsics import scene_pitch_deg
 from egodist.cli import _args
-from egodist.cli._args import (
-    add_camera_arguments,
-    add_pose_arguments,
-    add_scene_arguments,
-    add_tf_arguments,
-    input_path,
-)
+from egodist.cli._args import add_camera_arguments, add_pose_arguments, add_scene_arguments, add_tf_arguments, path_arg
 from egodist.cli._run_settings import pipeline_settings_from_args, source_settings_from_args
 from egodist.errors import EXIT_SOME_FAILED, OutputError
 
@@ -78,7 +72,7 @@ def register(sub) -> argparse.ArgumentParser:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("source", metavar="SOURCE", nargs="+", type=input_path,
+    p.add_argument("source", metavar="SOURCE", nargs="+", type=path_arg,
                    help="video file, image folder, camera index (0, 1, ...), stream URL (rtsp://, http://...), or an "
                         "RGB-D source of 'egodist collect' (ROS bag, TUM RGB-D or color/+depth/ folder, realsense, "
                         "openni2): then the depth sensor's reading at each torso point is logged beside the estimate; "
@@ -86,11 +80,11 @@ def register(sub) -> argparse.ArgumentParser:
     add_camera_arguments(p)
     add_pose_arguments(p)
     o = p.add_argument_group("outputs")
-    o.add_argument("--out", metavar="FILE",
+    o.add_argument("--out", type=path_arg, metavar="FILE",
                    help="JSON Lines log, one object per frame, flushed per frame (default: stdout)")
     o.add_argument("--append", action="store_true", help="append to --out instead of replacing it")
-    o.add_argument("--video-out", metavar="FILE.mp4", help="annotated video (mp4v), finalised on exit")
-    o.add_argument("--bag-out", metavar="DIR",
+    o.add_argument("--video-out", type=path_arg, metavar="FILE.mp4", help="annotated video (mp4v), finalised on exit")
+    o.add_argument("--bag-out", type=path_arg, metavar="DIR",
                    help="also write the results as ROS 2 messages (ROS4HRI bodies and /tf, Detection3DArray, People, "
                         "markers, groups, join goals) into a new rosbag2 folder DIR (MCAP), with the input images "
                         "and camera_info when SOURCE is a ROS 2 bag; an existing DIR is refused (docs/ros.md)")

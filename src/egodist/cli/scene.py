@@ -10,6 +10,7 @@ from egodist.cli._args import (
     add_input_arguments,
     add_pose_arguments,
     add_scene_arguments,
+    path_arg,
 )
 
 EXAMPLES = """examples:
@@ -41,9 +42,10 @@ def register(sub) -> argparse.ArgumentParser:
     add_camera_arguments(p)
     add_pose_arguments(p)
     add_scene_arguments(p)
-    p.add_argument("--out", metavar="FILE", help="JSON Lines output, one object per image (default: stdout)")
-    p.add_argument("--plot", metavar="DIR", help="write a bird's-eye PNG per image here")
-    p.add_argument("--annotate", metavar="DIR", help="write annotated images here")
+    p.add_argument("--out", type=path_arg, metavar="FILE",
+                   help="JSON Lines output, one object per image (default: stdout)")
+    p.add_argument("--plot", type=path_arg, metavar="DIR", help="write a bird's-eye PNG per image here")
+    p.add_argument("--annotate", type=path_arg, metavar="DIR", help="write annotated images here")
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
     add_batch_arguments(p, "image")
     p.set_defaults(func=run)
