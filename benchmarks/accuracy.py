@@ -140,33 +140,21 @@ def family(dataset: str) -> str:
     return "kitti" if dataset.startswith("kitti") else dataset
 
 
-def leg_fusions(pose, cam):
-    """The fused depth of one pose at each candidate leg allowance (JSON-ready)."""
-    from egodist.distance.fused import fuse
-    from egodist.pose.undistort import undistort_pose
-
-    seen = undistort_pose(pose, cam)
-    out = {}
-    for a in LEG_ALLOWANCES:
-        f, _ = fuse(seen, cam, leg_allowance=a)
-        out[str(a)] = None if f is None else {"depth_m": f.depth_m, "i68": f.interval68, "i95": f.interval95}
-    return out
-
-
 # Fold priors (egodist.distance.fused.FOLD_P) the fold table scores.
 FOLD_PRIORS = (0.0, 0.05, 0.1, 0.15, 0.2)
 
 
-def fold_fusions(pose, cam):
-    """The fused intervals of one pose at each candidate fold prior (JSON-ready; the depth does not change)."""
+def fused_over(pose, cam, parameter: str, values) -> dict:
+    """The fused depth and intervals of one pose at each candidate value of one of ``fuse``'s parameters
+    (leg_allowance, fold_p), JSON-ready."""
     from egodist.distance.fused import fuse
     from egodist.pose.undistort import undistort_pose
 
     seen = undistort_pose(pose, cam)
     out = {}
-    for p in FOLD_PRIORS:
-        f, _ = fuse(seen, cam, fold_p=p)
-        out[str(p)] = None if f is None else {"i68": f.interval68, "i95": f.interval95}
+    for v in values:
+        f, _ = fuse(seen, cam, **{parameter: v})
+        out[str(v)] = None if f is None else {"depth_m": f.depth_m, "i68": f.interval68, "i95": f.interval95}
     return out
 
 
@@ -445,8 +433,8 @@ def run_config(frames, backend, label, undistort=True, camera_mode="truth", came
             if pose is not None:
                 row.update(estimates(pose, cam))
                 row["by_noise_scale"] = scaled_fusions(pose, cam)
-                row["by_leg"] = leg_fusions(pose, cam)
-                row["by_fold"] = fold_fusions(pose, cam)
+                row["by_leg"] = fused_over(pose, cam, "leg_allowance", LEG_ALLOWANCES)
+                row["by_fold"] = fused_over(pose, cam, "fold_p", FOLD_PRIORS)
                 if frame.distortion is not None:
                     row["other"] = {"undistorted": not row["undistorted"], **estimates(pose, other)}
                 if frame.pitch_deg is not None:

@@ -292,13 +292,12 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     dof = len(used) - 1
     if dof > 0 and (chi2 > dof + 2.0 * math.sqrt(2.0 * dof) or posture.folded) and med0 < mean_y:
         post = post.shifted(med0 - mean_y)
-    med, lo68, hi68, lo95, hi95 = (float(q) for q in post.quantiles([0.5, 0.1587, 0.8413, 0.025, 0.975]))
-    if fold_p > 0:
-        # A fold of the whole body the keypoints cannot show (FOLD_P): the intervals get its near tail.
-        # The depth stays the median given the body the pose shows (nearly the mode with the tail too,
-        # whose low, wide density moves the median of a person standing straight ~0.8% nearer).
-        post = post.with_fold(fold_p, FOLD_SCALE)
-        lo68, hi68, lo95, hi95 = (float(q) for q in post.quantiles([0.1587, 0.8413, 0.025, 0.975]))
+    # The depth is the median given the body the pose shows; the intervals add the near tail of a fold of
+    # the whole body the keypoints cannot show (FOLD_P; the tail's low, wide density would move the median
+    # of a person standing straight ~0.8% nearer, and the mode hardly at all).
+    med = float(post.quantiles([0.5])[0])
+    post = post.with_fold(fold_p, FOLD_SCALE)
+    lo68, hi68, lo95, hi95 = (float(q) for q in post.quantiles([0.1587, 0.8413, 0.025, 0.975]))
     i68, i95 = (lo68, hi68), (lo95, hi95)
     rejected: dict[int, str] = {i: cues[i].refused for i in range(len(cues)) if cues[i].refused}
     for i in keep:
