@@ -34,12 +34,16 @@ run: $(BIN)/egodist
 # tests that must run on one worker are tests/conftest.py's WORKER_GROUPS. mypy runs beside the suite
 # (whose workers leave a core idle while they wait on the processes and DDS nodes they test); its report
 # follows the suite's, and either failing fails the target.
+# Python's bytecode cache is on for the suite even where the environment turns it off
+# (PYTHONDONTWRITEBYTECODE): each of its ~200 Python processes would otherwise compile egodist again, and
+# pytest would rewrite every test module's asserts again in each worker. The caches are __pycache__
+# folders (ignored by git) beside the sources; the installed packages have theirs already.
 TEST_WORKERS ?= 2
 
 test: $(BIN)/egodist $(RCLPY_VENVS)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/mypy > $(VENV)/mypy.log 2>&1 & types=$$!; \
-	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup; tests=$$?; \
+	PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup; tests=$$?; \
 	wait $$types; typed=$$?; cat $(VENV)/mypy.log; test $$typed -eq 0 && test $$tests -eq 0
 
 bench: $(BIN)/egodist
