@@ -43,13 +43,12 @@ def test_the_folds_quantiles_and_moments_are_those_of_its_draws():
 def test_the_folds_density_is_its_cdfs_derivative_and_the_cdf_is_monotone():
     folded = POST.with_fold(0.1, 0.25)
     x = np.linspace(-1.0, 3.0, 801)
-    sd = np.sqrt(folded.variances)
-    cdf, dens = folded._cdf_dens(x, sd)
+    cdf, dens = np.array([folded.cdf_density(v) for v in x.tolist()]).T
     rising = cdf[1:] < 1 - 1e-12  # where it has not reached 1 in floating point
     assert np.all(np.diff(cdf) >= 0) and np.all(np.diff(cdf)[rising] > 0) and cdf[0] < 1e-3 and cdf[-1] > 1 - 1e-9
     np.testing.assert_allclose(np.gradient(cdf, x), dens, rtol=2e-3, atol=1e-4)
     # far into the near tail the exponential's own decay holds (no overflow, no NaN)
-    far_near = folded._cdf_dens(np.array([-20.0, -5.0]), sd)[0]
+    far_near = np.array([folded.cdf(-20.0), folded.cdf(-5.0)])
     assert np.all(np.isfinite(far_near)) and far_near[0] < far_near[1] < 1e-6
 
 

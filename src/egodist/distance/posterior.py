@@ -20,13 +20,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from statistics import NormalDist
 
 import numpy as np
-from scipy.special import log_ndtr, ndtr, ndtri
 
 from egodist.distance.population import ADULTS, Population
 
 SQRT_2PI = math.sqrt(2 * math.pi)
+INV_SQRT2 = 1.0 / math.sqrt(2.0)
+_STD_NORMAL = NormalDist()
+
+
+def _log_ndtr(t: float) -> float:
+    """log Phi(t), also far in the lower tail (where Phi underflows): the asymptotic series there."""
+    if t > -20.0:
+        return math.log(0.5 * math.erfc(-t * INV_SQRT2))
+    q = 1.0 / (t * t)
+    return -0.5 * t * t - math.log(-t) - 0.5 * math.log(2 * math.pi) + math.log1p(-q + 3 * q * q - 15 * q ** 3)
 
 
 @dataclass(frozen=True)
@@ -53,69 +63,76 @@ class LogDepthPosterior:
     def with_fold(self, p: float, scale: float) -> LogDepthPosterior:
         return LogDepthPosterior(self.weights, self.means, self.variances, self.systematic_variances, p, scale)
 
-    def _cdf_dens(self, x: np.ndarray, sd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The mixture's CDF and density at each x (n,), as arrays (n,)."""
-        z = (x[:, None] - self.means) / sd
-        cdf = ndtr(z)
-        dens = np.exp(-0.5 * z * z) / (sd * SQRT_2PI)
-        if self.fold_p > 0:
-            # N - F, F ~ Exp(rate lam): CDF = Phi(z) + exp(lam (x - m) + lam^2 v / 2) Phi(-z - lam sd), and
-            # its density lam exp(...) Phi(...) (the Phi(z) terms' densities cancel)
-            lam = 1.0 / self.fold_scale
-            tail = np.exp(lam * (x[:, None] - self.means) + 0.5 * lam * lam * sd * sd + log_ndtr(-z - lam * sd))
-            cdf = cdf + self.fold_p * tail
-            dens = (1.0 - self.fold_p) * dens + self.fold_p * lam * tail
-        return cdf @ self.weights, dens @ self.weights
+    def cdf_density(self, x: float) -> tuple[float, float]:
+        """The mixture's CDF and density at x."""
+        return self._cdf_density(x, self._terms())
+
+    def _terms(self) -> list[tuple[float, float, float, float]]:
+        """(weight, mean, variance, SD) of each component, as Python floats: the mixture has a few
+        components and the quantiles' Newton steps evaluate it per person and frame, where numpy's
+        per-call cost on arrays of two would be most of the time."""
+        return [(w, m, v, math.sqrt(v)) for w, m, v in
+                zip(self.weights.tolist(), self.means.tolist(), self.variances.tolist(), strict=True)]
+
+    def _cdf_density(self, x: float, terms: list[tuple[float, float, float, float]]) -> tuple[float, float]:
+        cdf = dens = 0.0
+        p = self.fold_p
+        lam = 1.0 / self.fold_scale if p > 0 else 0.0
+        for w, m, v, sd in terms:
+            z = (x - m) / sd
+            c = 0.5 * math.erfc(-z * INV_SQRT2)
+            d = math.exp(-0.5 * z * z) / (sd * SQRT_2PI)
+            if p > 0:
+                # N - F, F ~ Exp(rate lam): CDF = Phi(z) + exp(lam (x - m) + lam^2 v / 2) Phi(-z - lam sd), and
+                # its density lam exp(...) Phi(...) (the Phi(z) terms' densities cancel)
+                tail = math.exp(min(lam * (x - m) + 0.5 * lam * lam * v + _log_ndtr(-z - lam * sd), 700.0))
+                c += p * tail
+                d = (1.0 - p) * d + p * lam * tail
+            cdf += w * c
+            dens += w * d
+        return cdf, dens
 
     def cdf(self, x: float) -> float:
-        return float(self._cdf_dens(np.array([float(x)]), np.sqrt(self.variances))[0][0])
+        return self.cdf_density(float(x))[0]
 
     def quantile(self, p: float) -> float:
         return float(self.quantiles([p])[0])
 
     def quantiles(self, ps) -> np.ndarray:
-        """The quantiles at probabilities ``ps``, all at once: Newton's method on the mixture's CDF from
-        the moment-matched normal (a few vectorised steps for every p; per-frame cost matters), to
-        1e-10 in log-depth; bracketed root finding where Newton does not settle."""
+        """The quantiles at probabilities ``ps``: Newton's method on the mixture's CDF from the
+        moment-matched normal, kept inside a bracket that every step narrows (the fold's tail makes the
+        CDF skewed), to 1e-10 in log-depth; root bracketing where Newton does not settle."""
         ps = np.asarray(ps, float)
         sd = np.sqrt(self.variances)
         if not (np.isfinite(self.means).all() and np.isfinite(sd).all() and np.isfinite(self.weights).all()):
             return np.full(ps.shape, math.nan)  # degenerate keypoints: the caller reports no distance
         reach = 9 * sd + (40 * self.fold_scale if self.fold_p > 0 else 0.0)
         lo, hi = float(np.min(self.means - reach)), float(np.max(self.means + 9 * sd))
-        x = np.clip(self.mean + math.sqrt(self.variance) * ndtri(ps), lo, hi)
-        if self.fold_p == 0:
-            norm = sd * SQRT_2PI
-            with np.errstate(divide="ignore", invalid="ignore"):
-                for _ in range(20):
-                    z = (x[:, None] - self.means) / sd
-                    f = ndtr(z) @ self.weights - ps
-                    dens = (np.exp(-0.5 * z * z) / norm) @ self.weights
-                    step = f / dens
-                    x = np.clip(x - step, lo, hi)
-                    if np.all(np.abs(step) < 1e-10):
-                        break
-        else:  # Newton kept inside a bracket that every step narrows (the tail makes the CDF skewed)
-            below, above = np.full(ps.shape, lo), np.full(ps.shape, hi)
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                for _ in range(40):
-                    f, dens = self._cdf_dens(x, sd)
-                    f = f - ps
-                    below, above = np.where(f < 0, x, below), np.where(f > 0, x, above)
-                    new = x - f / dens
-                    out = ~((new >= below) & (new <= above))  # NaN too
-                    new[out] = 0.5 * (below[out] + above[out])
-                    done = np.abs(new - x) < 1e-10
-                    x = new
-                    if np.all(done):
-                        break
-        with np.errstate(over="ignore", invalid="ignore"):
-            off = ~np.isfinite(x) | (np.abs(self._cdf_dens(np.nan_to_num(x), sd)[0] - ps) > 1e-9)
-        for i in np.flatnonzero(off):
-            from scipy.optimize import brentq  # rarely needed; scipy.optimize costs every command's start
+        mean, spread, terms = self.mean, math.sqrt(self.variance), self._terms()
+        out = np.empty(ps.shape)
+        for i, p in enumerate(ps.tolist()):
+            x = min(max(mean + spread * _STD_NORMAL.inv_cdf(p), lo), hi) if 0 < p < 1 else lo if p <= 0 else hi
+            below, above = lo, hi
+            for _ in range(40):
+                f, dens = self._cdf_density(x, terms)
+                f -= p
+                if f < 0:
+                    below = x
+                elif f > 0:
+                    above = x
+                new = x - f / dens if dens > 0 else math.nan
+                if not below <= new <= above:  # NaN too
+                    new = 0.5 * (below + above)
+                done = abs(new - x) < 1e-10
+                x = new
+                if done:
+                    break
+            if not (math.isfinite(x) and abs(self._cdf_density(x, terms)[0] - p) <= 1e-9):
+                from scipy.optimize import brentq  # rarely needed; scipy.optimize costs every command's start
 
-            x[i] = brentq(lambda v, p=ps[i]: self.cdf(v) - p, lo, hi, xtol=1e-12)
-        return x
+                x = brentq(lambda v, p=p: self.cdf(v) - p, lo, hi, xtol=1e-12)
+            out[i] = x
+        return out
 
     @property
     def _fold_moments(self) -> tuple[float, float]:
