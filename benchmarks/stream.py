@@ -19,6 +19,7 @@ import os
 import platform
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -78,17 +79,19 @@ def bare(backend, frames) -> tuple[float, float]:
 
 
 class ThreadCpu:
-    """A pose backend that adds up the CPU time its calling thread spends in the model."""
+    """A pose backend that adds up the CPU time each calling thread spends in the model (by thread id:
+    egodist run calls the model in its own thread, one frame ahead of the rest)."""
 
     def __init__(self, backend):
-        self.backend, self.name, self.cpu_s = backend, backend.name, 0.0
+        self.backend, self.name, self.cpu_s = backend, backend.name, {}
 
     def __call__(self, image):
         t = time.thread_time()
         try:
             return self.backend(image)
         finally:
-            self.cpu_s += time.thread_time() - t
+            me = threading.get_ident()
+            self.cpu_s[me] = self.cpu_s.get(me, 0.0) + time.thread_time() - t
 
 
 def end_to_end(backend, video: Path, out_dir: Path, video_out: bool):
@@ -102,11 +105,12 @@ def end_to_end(backend, video: Path, out_dir: Path, video_out: bool):
     dist = [0, 0]
     cpu = [0.0]
     process = proc.process
+    processing_thread = threading.get_ident()  # run_stream's loop runs in the caller's thread
 
-    def timed_process(frame, dropped=0):
+    def timed_process(frame, dropped=0, detected=None):
         t = time.thread_time()
         try:
-            return process(frame, dropped)
+            return process(frame, dropped, detected)
         finally:
             cpu[0] += time.thread_time() - t
 
@@ -128,7 +132,8 @@ def end_to_end(backend, video: Path, out_dir: Path, video_out: bool):
         log.close()
         if vid:
             vid.close()
-    return stats, dist[0] / dist[1], 1000 * (cpu[0] - model.cpu_s) / max(stats.frames, 1)
+    in_model = model.cpu_s.get(processing_thread, 0.0)  # none when the model runs ahead in its own thread
+    return stats, dist[0] / dist[1], 1000 * (cpu[0] - in_model) / max(stats.frames, 1)
 
 
 class PacedCamera:

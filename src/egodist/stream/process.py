@@ -130,6 +130,23 @@ class FrameResult:
                                  timestamp_s=self.frame.timestamp_s)
 
 
+@dataclass(frozen=True)
+class Detected:
+    """What the pose model found in a frame (Pipeline.detect), and how long it took (s)."""
+
+    frame: Frame  # as the model saw it (8-bit BGR)
+    poses: list[Pose]
+    pose_s: float
+
+
+def _as_bgr8(frame: Frame) -> Frame:
+    img = frame.image_bgr
+    if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
+        # a plugged-in source's grey, 16-bit or BGRA frames
+        return dataclasses.replace(frame, image_bgr=to_bgr8(img))
+    return frame
+
+
 class Pipeline:
     """Stateful per-stream pipeline. ``tracker`` None = no ids and no smoothing (raw values only).
 
@@ -177,12 +194,22 @@ class Pipeline:
             smoother = DepthSmoother(systematic_log_sd=SYSTEMATIC_LOG_SD[estimator.method])
         self.smoother = smoother
 
-    def process(self, frame: Frame, dropped: int = 0) -> FrameResult:
+    def detect(self, frame: Frame) -> Detected:
+        """The pose model on one frame: the first stage of ``process``, for a runner that runs it ahead in
+        its own thread (egodist.stream.runner). Only with the model on every frame (no key frames): its
+        poses then depend on the frame alone, not on the frames before."""
+        if self.keyframes is not None:
+            raise ValueError("with key frames the pose model's input depends on the frames before: use process()")
         t0 = time.perf_counter()
+        frame = _as_bgr8(frame)
+        poses = self.estimator.backend(frame.image_bgr)
+        return Detected(frame, poses, time.perf_counter() - t0)
+
+    def process(self, frame: Frame, dropped: int = 0, detected: Detected | None = None) -> FrameResult:
+        """The frame's FrameResult; ``detected``: its poses from ``detect`` (the model run already)."""
+        t0 = time.perf_counter()
+        frame = detected.frame if detected is not None else _as_bgr8(frame)
         img = frame.image_bgr
-        if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
-            img = to_bgr8(img)  # a plugged-in source's grey, 16-bit or BGRA frames
-            frame = dataclasses.replace(frame, image_bgr=img)
         if self.camera_from_frames and frame.intrinsics is not None and frame.intrinsics != self._intrinsics:
             # The source's camera (a bag's or the node's camera_info): the latest holds until the next.
             self._source_camera = frame.intrinsics.to_camera(self.frames_origin)
@@ -196,8 +223,11 @@ class Pipeline:
             self._source_pitch = frame.camera_pose.pitch_deg  # the latest the source gave holds until the next
         h, w = img.shape[:2]
         kf, c0 = self.keyframes, time.process_time()
-        poses, key, why = self._poses(frame, img)
-        t1 = time.perf_counter()
+        if detected is not None:
+            poses, key, why, pose_s = detected.poses, None, None, detected.pose_s
+        else:
+            poses, key, why = self._poses(frame, img)
+            pose_s = time.perf_counter() - t0
         result = self.estimator.estimate_poses(poses, w, h, frame.name, source_camera=self._source_camera,
                                                source_pitch_deg=self._source_pitch)
         result.backend = self.estimator.backend.name
@@ -210,7 +240,8 @@ class Pipeline:
                                       pitch_deg=scene_pitch_deg(settings.pitch_deg, fr.camera),
                                       min_score=settings.min_score, groups=self.groups)
             fr.scene_in_record = settings.in_record
-        fr.dropped, fr.pose_s, fr.total_s = dropped, t1 - t0, time.perf_counter() - t0
+        total_s = time.perf_counter() - t0 + (detected.pose_s if detected is not None else 0.0)
+        fr.dropped, fr.pose_s, fr.total_s = dropped, pose_s, total_s
         if kf is not None and not key:
             kf.timed_carry(time.process_time() - c0)
         return fr

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import queue
 import threading
 import time
 from collections import deque
@@ -46,11 +47,85 @@ class RunStats:
 Sink = Callable[[FrameResult], "bool | None"]  # returns False to stop the run
 
 
+class _Frames:
+    """The reader's frames for the loop, one at a time: (frame, dropped since the last, read at, taken at,
+    None); None when none came within ``timeout``; ``_END`` at the end; raises the source's error."""
+
+    def __init__(self, reader: FrameReader):
+        self.reader, self._last_dropped = reader, 0
+
+    def get(self, timeout: float) -> tuple | None:
+        frame = self.reader.get(timeout=timeout)
+        if frame is None:
+            return _END if self.reader.done else None
+        dropped, self._last_dropped = self.reader.dropped - self._last_dropped, self.reader.dropped
+        return frame, dropped, self.reader.last_read_t, time.perf_counter(), None
+
+    def close(self) -> None:
+        pass
+
+
+_END = ("end",)
+
+
+class _PosesAhead(_Frames):
+    """The pose model one frame ahead of the rest, in its own thread: with the model on every frame its
+    poses depend on the frame alone (Pipeline.detect). The model's inference releases the GIL, so a
+    frame's distances, tracking and outputs run while the model works on the next one, and a file takes
+    about the longer of the two per frame rather than their sum. Frames, the source's error and the
+    model's own come out in order; the model's result is the last item's fifth field."""
+
+    def __init__(self, reader: FrameReader, processor: Pipeline):
+        super().__init__(reader)
+        self._processor = processor
+        self._out: queue.Queue = queue.Queue(maxsize=1)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._work, name="egodist-pose", daemon=True)
+        self._thread.start()
+
+    def _work(self) -> None:
+        while not self._stop.is_set():
+            try:
+                item = super().get(timeout=0.1)
+                if item is not None and item is not _END:
+                    item = (*item[:4], self._processor.detect(item[0]))
+            except BaseException as exc:  # the source's or the model's: raised in the loop, in order
+                self._put(("raise", exc))
+                return
+            if item is not None:
+                self._put(item)
+                if item is _END:
+                    return
+
+    def _put(self, item) -> None:
+        while not self._stop.is_set():
+            try:
+                self._out.put(item, timeout=0.1)
+                return
+            except queue.Full:
+                continue
+
+    def get(self, timeout: float) -> tuple | None:
+        try:
+            item = self._out.get(timeout=timeout)
+        except queue.Empty:
+            return None
+        if item[0] == "raise":
+            raise item[1]
+        return item
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()  # at most the model's call on the frame it has
+
+
 def run_stream(source, processor: Pipeline, sinks: list[Sink], *, stop: threading.Event | None = None,
                queue_size: int = 2, report: Callable[[str], None] = print, max_frames: int | None = None,
                progress=None, stats: RunStats | None = None) -> RunStats:
     """Process ``source`` until it ends, ``stop`` is set, a sink returns False or max_frames.
     ``stats``: the RunStats to fill (a caller that shows them while the run goes on), else a new one.
+    With the pose model on every frame (no key frames) it runs one frame ahead in its own thread
+    (``_PosesAhead``); the records are the same.
 
     Latency is measured from the moment the reader thread had the frame to the moment every sink
     returned. A source error (e.g. a stream that does not come back) ends the run with
@@ -58,28 +133,28 @@ def run_stream(source, processor: Pipeline, sinks: list[Sink], *, stop: threadin
     stop = stop or threading.Event()
     stats = stats if stats is not None else RunStats()
     reader = FrameReader(source, maxsize=queue_size)
-    last_dropped = 0
+    frames: _Frames | None = None
     t_start = time.perf_counter()
     try:
+        frames = _PosesAhead(reader, processor) if processor.keyframes is None else _Frames(reader)
         while not stop.is_set():
             try:
-                frame = reader.get(timeout=0.1)
+                item = frames.get(timeout=0.1)
             except SourceError as exc:
                 stats.error = str(exc)
                 report(f"egodist run: {exc}")
                 break
-            if frame is None:
-                if reader.done:
-                    break
+            if item is None:
                 continue
-            t_ready, t_got = reader.last_read_t, time.perf_counter()
-            dropped, last_dropped = reader.dropped - last_dropped, reader.dropped
+            if item is _END:
+                break
+            frame, dropped, t_ready, t_got, detected = item
             for e in frame.events:
                 stats.events += 1
                 report(f"egodist run: {e}")
             if dropped:
                 stats.dropped += dropped
-            fr = processor.process(frame, dropped)
+            fr = processor.process(frame, dropped, detected)
             go_on = True
             for sink in sinks:
                 if sink(fr) is False:
@@ -99,6 +174,8 @@ def run_stream(source, processor: Pipeline, sinks: list[Sink], *, stop: threadin
         stats.interrupted = True
     finally:
         stats.wall_s = time.perf_counter() - t_start
+        if frames is not None:
+            frames.close()
         reader.close()
         stats.dropped = reader.dropped
     if stop.is_set():
