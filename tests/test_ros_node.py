@@ -262,19 +262,12 @@ def test_compressed_images_truncated_jpeg_and_sigint() -> None:
     assert last.markers and all(m.action == 2 for m in last.markers)
 
 
-def test_no_camera_info_and_no_camera_flag_exits_2() -> None:
-    domain = 1 + (os.getpid() + 113) % 200
-    t0 = time.monotonic()
-    proc = _node(domain, "--image-topic", "/cam/image_raw", "--camera-info-timeout", "1")
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 2, err
-    assert "/cam/camera_info" in err and "within 1 s" in err and "does not guess" in err
-    assert time.monotonic() - t0 >= 1.0
-
-
-def test_the_node_is_in_the_ros_graph_while_it_runs() -> None:
-    """``ros2 node list`` reads ros_discovery_info: the running node announces itself there, with its
-    four readers (image, camera_info, /tf_static and /tf), and withdraws when it ends."""
+@pytest.fixture(scope="module")
+def waiting_for_camera_info():
+    """One node run for two tests: a node given an image topic and no camera, whose camera_info never
+    comes. ``ros2 node list`` reads ros_discovery_info: this test reads it while the node waits (its four
+    readers: image, camera_info, /tf_static and /tf) and after it has ended. Returns (exit status, stderr,
+    seconds it ran, the discovery samples seen)."""
     from cyclonedds.domain import Domain, DomainParticipant
     from cyclonedds.sub import DataReader
     from cyclonedds.topic import Topic
@@ -287,6 +280,7 @@ def test_the_node_is_in_the_ros_graph_while_it_runs() -> None:
     dom = Domain(domain, loopback_config())  # kept alive: the config holds while it lives
     dp = DomainParticipant(domain)
     reader = DataReader(dp, Topic(dp, DISCOVERY_TOPIC, idl_type(DISCOVERY_TYPE, "jazzy")), qos=discovery_qos())
+    t0 = time.monotonic()
     proc = _node(domain, "--image-topic", "/cam/image_raw", "--camera-info-timeout", "2",
                  "--node-name", "egodist_graph", "--namespace", "lab")
     seen = []
@@ -296,15 +290,30 @@ def test_the_node_is_in_the_ros_graph_while_it_runs() -> None:
             if type(s).__name__ != "InvalidSample":
                 seen.append(from_dds(s, "jazzy"))
         time.sleep(0.02)
-    proc.communicate(timeout=30)
+    _, err = proc.communicate(timeout=30)
+    ran_s = time.monotonic() - t0
     for s in reader.take(N=16):
         if type(s).__name__ != "InvalidSample":
             seen.append(from_dds(s, "jazzy"))
+    del dom
+    return proc.returncode, err, ran_s, seen
+
+
+def test_no_camera_info_and_no_camera_flag_exits_2(waiting_for_camera_info) -> None:
+    code, err, ran_s, _ = waiting_for_camera_info
+    assert code == 2, err
+    assert "/cam/camera_info" in err and "within 2 s" in err and "does not guess" in err
+    assert ran_s >= 2.0
+
+
+def test_the_node_is_in_the_ros_graph_while_it_runs(waiting_for_camera_info) -> None:
+    """The running node announces itself in ros_discovery_info, with its four readers, and withdraws
+    when it ends."""
+    _, _, _, seen = waiting_for_camera_info
     with_node = [n for info in seen for n in info.node_entities_info_seq if n.node_name == "egodist_graph"]
     assert with_node, seen
     assert with_node[0].node_namespace == "/lab" and len(with_node[0].reader_gid_seq) == 4
     assert not any(n.node_name == "egodist_graph" for n in seen[-1].node_entities_info_seq)  # withdrawn at the end
-    del dom
 
 
 RAW = ("--image-topic", "/camera/color/image_raw", "--camera-info-topic", "/camera/color/camera_info",
@@ -315,19 +324,35 @@ def _stamps(msgs) -> set[tuple[int, int]]:
     return {(m.header.stamp.sec, m.header.stamp.nanosec) for m in msgs}
 
 
-def test_params_file_drives_the_node(tmp_path: Path) -> None:
-    params = tmp_path / "egodist.yaml"
+@pytest.fixture(scope="module")
+def mono_from_a_params_file(tmp_path_factory):
+    """One node run for two tests: the node set up by a ROS 2 parameters file alone (topics, timeout,
+    frame count, model input), sent mono8 and mono16 images in turn. Returns (exit status, messages, stamps
+    sent, stderr, the encoding sent at each stamp)."""
+    params = tmp_path_factory.mktemp("params") / "egodist.yaml"
     params.write_text("egodist_p:\n  ros__parameters:\n    image_topic: /camera/color/image_raw\n"
                       "    camera_info_topic: /camera/color/camera_info\n    camera_info_timeout: 60\n"
-                      "    max_frames: 3\n    input_size: 256\n")
+                      "    max_frames: 8\n    input_size: 256\n")
     domain = 1 + (os.getpid() + 139) % 200
     proc = _node(domain, "--params-file", str(params), "--node-name", "egodist_p", model=())
-    got, sent, err = _run_camera(domain, proc, False, [])
-    assert proc.returncode == 0, err
-    assert "3 images processed" in err, err
+    sent_enc: dict[tuple[int, int], str] = {}
+
+    def mono(i: int):
+        enc = "mono8" if i % 2 else "mono16"
+        sent_enc[_stamp(i)] = enc
+        return _mono_image(i, enc)
+
+    got, sent, err = _run_camera(domain, proc, False, [], image=mono)
+    return proc.returncode, got, sent, err, sent_enc
+
+
+def test_params_file_drives_the_node(mono_from_a_params_file) -> None:
+    code, got, sent, err, _ = mono_from_a_params_file
+    assert code == 0, err
+    assert "8 images processed" in err, err
     assert "Traceback" not in err
     dets = got["/egodist/detections"]
-    assert 1 <= len(dets) <= 3 and _stamps(dets) <= sent
+    assert 1 <= len(dets) <= 8 and _stamps(dets) <= sent
     assert any(d.detections for d in dets)  # 256 px input: the astronaut is found (at 384 she is not tracked)
 
 
@@ -340,11 +365,9 @@ def test_params_file_unknown_key_exits_2(tmp_path: Path) -> None:
     assert "frame_rate_hz" in err and "unknown parameter" in err, err
 
 
-def test_sigterm_ends_the_node_like_sigint() -> None:
-    domain = 1 + (os.getpid() + 151) % 200
-    proc = _node(domain, *RAW)
-    got, sent, err = _run_camera(domain, proc, False, [], stop_after=3, sig=signal.SIGTERM)
-    assert proc.returncode == 130, err
+def test_sigterm_ends_the_node_like_sigint(pitch_from_tf_static) -> None:
+    code, got, _, err = pitch_from_tf_static
+    assert code == 130, err
     assert "(interrupted)" in err and "Traceback" not in err, err
     last = got["/egodist/markers"][-1]
     assert last.markers and all(m.action == 2 for m in last.markers)
@@ -396,18 +419,9 @@ def test_wrong_type_on_the_image_topic_is_no_crash(lost_and_wrong_type) -> None:
     assert _stamps(got["/egodist/detections"]) <= sent
 
 
-def test_mono8_mono16_and_png_images() -> None:
-    domain = 1 + (os.getpid() + 167) % 200
-    proc = _node(domain, *RAW, "--max-frames", "8")
-    sent_enc: dict[tuple[int, int], str] = {}
-
-    def mono(i: int):
-        enc = "mono8" if i % 2 else "mono16"
-        sent_enc[_stamp(i)] = enc
-        return _mono_image(i, enc)
-
-    got, sent, err = _run_camera(domain, proc, False, [], image=mono)
-    assert proc.returncode == 0, err
+def test_mono8_mono16_and_png_images(mono_from_a_params_file) -> None:
+    code, got, sent, err, sent_enc = mono_from_a_params_file
+    assert code == 0, err
     assert "8 images processed" in err and "skipped" not in err, err
     with_person = [d for d in got["/egodist/detections"] if d.detections]
     assert {sent_enc[s] for s in _stamps(with_person)} == {"mono8", "mono16"}
@@ -485,10 +499,12 @@ def test_two_people_make_a_group_with_a_join_goal(two_people_with_web) -> None:
             assert pose.position.z == pytest.approx(0.0, abs=1e-6) and pose.position.x > 0
 
 
-def test_the_camera_pitch_comes_from_the_robots_tf_static() -> None:
-    # A robot_state_publisher's /tf_static (transient local, published once, before the node reads it):
-    # base_footprint -> camera_link, 15 degrees down at 1.3 m -> the optical frame of the images. The node
-    # measures as `egodist estimate --pitch 15` does.
+@pytest.fixture(scope="module")
+def pitch_from_tf_static():
+    """One node run for two tests. A robot_state_publisher's /tf_static (transient local, published once,
+    before the node reads it): base_footprint -> camera_link, 15 degrees down at 1.3 m -> the optical frame
+    of the images; the node then measures as `egodist estimate --pitch 15` does. After 4 detections the
+    node gets SIGTERM. Returns (exit status, messages, stamps sent, stderr)."""
     from scipy.spatial.transform import Rotation
 
     from egodist.ros.qos import tf_static_qos
@@ -513,10 +529,15 @@ def test_the_camera_pitch_comes_from_the_robots_tf_static() -> None:
             edge("camera_link", FRAME_ID, (0.0, 0.0, 0.0), optical)]))
         held.append(dds)  # the writer stays up (and its sample available) while the node runs
 
-    proc = _node(domain, "--image-topic", "/camera/color/image_raw", "--max-frames", "6",
-                 "--camera-info-timeout", "60", *EVERY_FRAME)
-    got, sent, err = _run_camera(domain, proc, False, [("info", _camera_info(FX))], before=publish_tf_static)
-    assert proc.returncode == 0, err
+    proc = _node(domain, *RAW, *EVERY_FRAME)
+    got, sent, err = _run_camera(domain, proc, False, [("info", _camera_info(FX))], before=publish_tf_static,
+                                 stop_after=4, sig=signal.SIGTERM)
+    return proc.returncode, got, sent, err
+
+
+def test_the_camera_pitch_comes_from_the_robots_tf_static(pitch_from_tf_static) -> None:
+    _, got, _, err = pitch_from_tf_static
+    assert "Traceback" not in err, err
     assert "camera pose from TF (tf:base_footprint->camera_color_optical_frame): pitch 15.0 deg, height 1.30 m" in err
     pitched, level = _estimate_depth("--pitch", "15"), _estimate_depth()
     assert abs(pitched - level) > 0.003  # the pitch matters for this photo
