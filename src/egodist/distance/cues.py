@@ -58,26 +58,31 @@ def focal_lengths(camera: CameraModel, equation1: Equation1 | None = None) -> tu
 
 
 class _Points:
+    """A pose's keypoints as Python floats: a cue's ends and lengths are a few operations on 2-vectors,
+    where numpy's per-call cost would be most of the time (measure_cues runs twice per person and frame)."""
+
     def __init__(self, pose: Pose, min_score: float):
-        self.xy = np.asarray(pose.keypoints, dtype=float)
-        self.ok = pose.visible(min_score)
-        self._mids: dict[tuple[int, ...], np.ndarray] = {}
+        self.xy: list[list[float]] = np.asarray(pose.keypoints, dtype=float).tolist()
+        self.ok: list[bool] = pose.visible(min_score).tolist()
+        self._mids: dict[tuple[int, ...], tuple[float, float]] = {}
 
     def has(self, *names: str) -> bool:
         return all(self.ok[KP[n]] for n in names)
 
-    def mid(self, idx: tuple[int, ...]) -> np.ndarray:
-        """The mean of the points ``idx``, each set computed once per pose (asked ~25 times; the
-        arrays are shared, never changed). sum / n is what mean computes, and for two points the sum
-        is a + b: the same numbers without the overhead."""
+    def mid(self, idx: tuple[int, ...]) -> tuple[float, float]:
+        """The mean of the points ``idx``, each set computed once per pose (asked ~25 times): sum / n,
+        added in order, as numpy's mean of so few points does."""
         m = self._mids.get(idx)
         if m is None:
-            if len(idx) == 2:
-                m = (self.xy[idx[0]] + self.xy[idx[1]]) / 2
-            else:
-                m = self.xy[list(idx)].sum(axis=0) / len(idx)
+            pts = [self.xy[i] for i in idx]
+            m = (sum(p[0] for p in pts) / len(idx), sum(p[1] for p in pts) / len(idx))
             self._mids[idx] = m
         return m
+
+    def span(self, a: tuple[int, ...], b: tuple[int, ...]) -> tuple[float, float]:
+        """The vector from end ``b`` to end ``a``."""
+        (ax, ay), (bx, by) = self.mid(a), self.mid(b)
+        return ax - bx, ay - by
 
     def pair(self, left: str, right: str) -> tuple[int, ...] | None:
         """Both sides when both are seen, else the one seen."""
@@ -99,16 +104,15 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: Post
     def add(name, a, b, length_m=None, direction=None, extra=0.0, note=""):
         if a is None or b is None:
             return
-        pa, pb = pts.mid(a), pts.mid(b)
-        v = pa - pb
-        full = float(np.hypot(*v))
+        vx, vy = pts.span(a, b)
+        full = math.hypot(vx, vy)
         if full < 1.0:
             return
         if direction is None:
-            direction = v / full
+            direction = (vx / full, vy / full)
             length = full
         else:
-            length = abs(float(v @ direction))
+            length = abs(vx * direction[0] + vy * direction[1])
             if length < 1.0:
                 return
         prior = P.PRIORS[name]
@@ -117,7 +121,7 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: Post
         if share and leg_allowance:  # legs as real scenes show them (priors.LEG_ALLOWANCE_LOG)
             length_m *= math.exp(-share * leg_allowance)
             extra = math.hypot(extra, share * leg_allowance)
-        cues.append(Cue(name, a, b, prior, length, direction, length_m, extra, note))
+        cues.append(Cue(name, a, b, prior, length, np.array(direction), length_m, extra, note))
 
     shoulders = pts.pair("left_shoulder", "right_shoulder")
     hips = pts.pair("left_hip", "right_hip")
@@ -126,10 +130,10 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: Post
     # profile on it), so the prior is the vertical ANSUR length whatever the person's yaw.
     axis = None
     if shoulders and hips:
-        v = pts.mid(shoulders) - pts.mid(hips)
-        n = float(np.hypot(*v))
+        vx, vy = pts.span(shoulders, hips)
+        n = math.hypot(vx, vy)
         if n >= 1.0:
-            axis = v / n
+            axis = (vx / n, vy / n)
     ear = best_ear(pose, min_score, pts.ok)
     if ear is not None and shoulders:
         # One shoulder seen means a profile view, where both shoulders project to about one place.
@@ -160,7 +164,7 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: Post
         for side in ("left", "right"):
             if pts.has(f"{side}_{top}", f"{side}_{bottom}"):
                 a, b = (KP[f"{side}_{top}"],), (KP[f"{side}_{bottom}"],)
-                sides.append((float(np.hypot(*(pts.mid(a) - pts.mid(b)))), a, b))
+                sides.append((math.hypot(*pts.span(a, b)), a, b))
         if not sides:
             continue
         best = max(sides, key=lambda v: v[0])
@@ -182,9 +186,9 @@ def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: Post
         # path must be nearly as short as the straight line (a seated or bent person fails).
         knees = pts.pair("left_knee", "right_knee")
         if knees:
-            chain = [pts.mid(head), pts.mid(shoulders), pts.mid(hips), pts.mid(knees), pts.mid(ankles)]
-            path = sum(float(np.hypot(*(p - q))) for p, q in itertools.pairwise(chain))
-            straight = float(np.hypot(*(chain[0] - chain[-1])))
+            chain = [head, shoulders, hips, knees, ankles]
+            path = sum(math.hypot(*pts.span(p, q)) for p, q in itertools.pairwise(chain))
+            straight = math.hypot(*pts.span(chain[0], chain[-1]))
             # ... and legs not foreshortened against the torso (a seated person facing the camera
             # has a straight image path, but thighs that all but vanish).
             # With the keypoints' noise known, "shorter" must be shorter beyond it: a shoulder-hip that

@@ -10,6 +10,7 @@ detected first", which for OpenPose is the more confident one).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,7 +56,8 @@ class TorsoPoint:
     source: str  # neck | shoulder_midpoint | shoulder | hip | box
 
 
-def best_ear(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, visible: np.ndarray | None = None) -> int | None:
+def best_ear(pose: Pose, min_score: float = DEFAULT_MIN_SCORE,
+             visible: np.ndarray | Sequence[bool] | None = None) -> int | None:
     """COCO-17 index of the more confident visible ear (the right one on an exact tie), or None.
     ``visible``: ``pose.visible(min_score)`` when the caller has it."""
     ok = pose.visible(min_score) if visible is None else visible
