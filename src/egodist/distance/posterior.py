@@ -113,6 +113,7 @@ class LogDepthPosterior:
         for i, p in enumerate(ps.tolist()):
             x = min(max(mean + spread * _STD_NORMAL.inv_cdf(p), lo), hi) if 0 < p < 1 else lo if p <= 0 else hi
             below, above = lo, hi
+            settled = False
             for _ in range(40):
                 f, dens = self._cdf_density(x, terms)
                 f -= p
@@ -126,8 +127,9 @@ class LogDepthPosterior:
                 done = abs(new - x) < 1e-10
                 x = new
                 if done:
+                    settled = abs(f) <= 1e-9  # the CDF met p, a step of at most 1e-10 before x
                     break
-            if not (math.isfinite(x) and abs(self._cdf_density(x, terms)[0] - p) <= 1e-9):
+            if not (settled or math.isfinite(x) and abs(self._cdf_density(x, terms)[0] - p) <= 1e-9):
                 from scipy.optimize import brentq  # rarely needed; scipy.optimize costs every command's start
 
                 x = brentq(lambda v, p=p: self.cdf(v) - p, lo, hi, xtol=1e-12)
