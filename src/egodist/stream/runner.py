@@ -8,6 +8,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from egodist.sources.base import SourceError
 from egodist.stream.process import FrameResult, Pipeline
@@ -28,7 +29,8 @@ class RunStats:
     interrupted: bool = False
     wall_s: float = 0.0
     pose_s: float = 0.0
-    # read -> written (includes waiting in the queue), and dequeued -> written (processing only)
+    # read -> written (includes waiting in the queue), and dequeued -> written (the model and the rest; with
+    # the model a frame ahead, also the wait for the loop to finish the frame before)
     latency_s: deque = field(default_factory=lambda: deque(maxlen=LATENCY_WINDOW))
     service_s: deque = field(default_factory=lambda: deque(maxlen=LATENCY_WINDOW))
 
@@ -68,6 +70,12 @@ class _Frames:
 _END = ("end",)
 
 
+class _Raised(NamedTuple):
+    """An error met in the model's thread, raised in the loop's in its turn."""
+
+    error: BaseException
+
+
 class _PosesAhead(_Frames):
     """The pose model one frame ahead of the rest, in its own thread: with the model on every frame its
     poses depend on the frame alone (Pipeline.detect). The model's inference releases the GIL, so a
@@ -90,7 +98,7 @@ class _PosesAhead(_Frames):
                 if item is not None and item is not _END:
                     item = (*item[:4], self._processor.detect(item[0]))
             except BaseException as exc:  # the source's or the model's: raised in the loop, in order
-                self._put(("raise", exc))
+                self._put(_Raised(exc))
                 return
             if item is not None:
                 self._put(item)
@@ -110,8 +118,8 @@ class _PosesAhead(_Frames):
             item = self._out.get(timeout=timeout)
         except queue.Empty:
             return None
-        if item[0] == "raise":
-            raise item[1]
+        if isinstance(item, _Raised):
+            raise item.error
         return item
 
     def close(self) -> None:
