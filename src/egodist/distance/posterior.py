@@ -110,7 +110,7 @@ class LogDepthPosterior:
         lo, hi = float(np.min(self.means - reach)), float(np.max(self.means + 9 * sd))
         mean, spread, terms = self.mean, math.sqrt(self.variance), self._terms()
         out = np.empty(ps.shape)
-        for i, p in enumerate(ps.tolist()):
+        for i, p in enumerate(ps.ravel().tolist()):
             x = min(max(mean + spread * _STD_NORMAL.inv_cdf(p), lo), hi) if 0 < p < 1 else lo if p <= 0 else hi
             below, above = lo, hi
             settled = False
@@ -133,7 +133,7 @@ class LogDepthPosterior:
                 from scipy.optimize import brentq  # rarely needed; scipy.optimize costs every command's start
 
                 x = brentq(lambda v, p=p: self.cdf(v) - p, lo, hi, xtol=1e-12)
-            out[i] = x
+            out.flat[i] = x
         return out
 
     @property
