@@ -35,9 +35,10 @@ run: $(BIN)/egodist
 # (whose workers leave a core idle while they wait on the processes and DDS nodes they test); its report
 # follows the suite's, and either failing fails the target.
 # Python's bytecode cache is on for the suite even where the environment turns it off
-# (PYTHONDONTWRITEBYTECODE): each of its ~200 Python processes would otherwise compile egodist again, and
-# pytest would rewrite every test module's asserts again in each worker. The caches are __pycache__
-# folders (ignored by git) beside the sources; the installed packages have theirs already.
+# (PYTHONDONTWRITEBYTECODE): each Python process it starts (about 60: CLI runs, ROS nodes, Ray's workers)
+# would otherwise compile egodist again, and pytest would rewrite every test module's asserts again in each
+# worker. The caches are __pycache__ folders (ignored by git) beside the sources; the installed packages
+# have theirs already.
 TEST_WORKERS ?= 2
 
 test: $(BIN)/egodist $(RCLPY_VENVS)

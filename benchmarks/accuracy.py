@@ -239,14 +239,17 @@ def fold_table(rows_by_config, synthetic):
     for label, rows in rows_by_config.items():
         people = [(family(r["dataset"]), r["gt_depth_m"], r["by_fold"]) for r in rows if r.get("by_fold")]
 
+        def intervals(sel, p):  # (intervals at prior p, true depth) of the people fused at p
+            return [(e[p], g) for _, g, e in sel if e.get(p)]
+
         def figures(sel, p):
-            got = [(e[p], g) for _, g, e in sel if e.get(p)]
+            got = intervals(sel, p)
             c68 = np.mean([i["i68"][0] <= g <= i["i68"][1] for i, g in got])
             c95 = np.mean([i["i95"][0] <= g <= i["i95"][1] for i, g in got])
             return c68, c95, sum(g < i["i95"][0] for i, g in got), sum(g > i["i95"][1] for i, g in got)
 
         def tails(sel, p):  # each of the four tails' share against its nominal 15.87% / 2.5%
-            got = [(e[p], g) for _, g, e in sel if e.get(p)]
+            got = intervals(sel, p)
             share = [np.mean([g < i[k][0] for i, g in got]) for k in ("i68", "i95")] + \
                     [np.mean([g > i[k][1] for i, g in got]) for k in ("i68", "i95")]
             return sum(abs(v - t) for v, t in zip(share, (0.1587, 0.025, 0.1587, 0.025), strict=True))
