@@ -4,9 +4,12 @@ end-to-end time to bare pose inference on the same frames, in one run.
 The video is made from a real photo (skimage's astronaut; two people: one walking away, one
 coming closer and crossing) so it needs no data. End to end = the reader thread decoding the mp4,
 MoveNet, the ear-torso measurement, ByteTrack, the Kalman smoother and the JSON Lines log
-(flushed per frame); bare = MoveNet alone on the already-decoded frames. extra_cpu_ms: the CPU the
-work around the model costs per frame, from the processing thread's CPU clock (less noisy on a shared
-machine than the ratio of wall times).
+(flushed per frame); bare = MoveNet alone on the already-decoded frames, with all the cores' threads
+(default_threads()). End to end runs the model as ``egodist run`` does on a file: those threads as
+one-thread MoveNets on successive frames at once (BackendSpec.one_thread_models); bare_split = those
+one-thread models alone, on alternate frames at once (the floor of that arrangement). extra_cpu_ms: the
+CPU the work around the model costs per frame, from the processing thread's CPU clock (less noisy on a
+shared machine than the ratio of wall times).
 
     PYTHONPATH=src python benchmarks/stream.py [--frames 300] [--sizes 384 256] [--video-out]
 """
@@ -34,6 +37,7 @@ from egodist.eval import data_root  # noqa: E402
 from egodist.output.video import VideoOut, draw_frame  # noqa: E402
 from egodist.output.writers import JsonlLog  # noqa: E402
 from egodist.pose.movenet import MoveNet  # noqa: E402
+from egodist.pose.spec import BackendSpec, default_threads  # noqa: E402
 from egodist.sources.video import VideoFile  # noqa: E402
 from egodist.stream.process import Pipeline  # noqa: E402
 from egodist.stream.runner import run_stream  # noqa: E402
@@ -78,6 +82,19 @@ def bare(backend, frames) -> tuple[float, float]:
     return time.perf_counter() - t, found / len(frames)
 
 
+def bare_split(models, frames) -> float:
+    """Seconds for all frames of pose inference alone, the frames dealt out among ``models`` running at
+    once (one thread each), as egodist run's model threads take them."""
+    n = len(models)
+    threads = [threading.Thread(target=lambda m=m, i=i: [m(f) for f in frames[i::n]]) for i, m in enumerate(models)]
+    t = time.perf_counter()
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    return time.perf_counter() - t
+
+
 class ThreadCpu:
     """A pose backend that adds up the CPU time each calling thread spends in the model (by thread id:
     egodist run calls the model in its own thread, one frame ahead of the rest)."""
@@ -94,12 +111,13 @@ class ThreadCpu:
             self.cpu_s[me] = self.cpu_s.get(me, 0.0) + time.thread_time() - t
 
 
-def end_to_end(backend, video: Path, out_dir: Path, video_out: bool):
+def end_to_end(backends, video: Path, out_dir: Path, video_out: bool):
     """(RunStats, share of people with a distance, CPU ms per frame of the work around the model: the
     processing thread's CPU in Pipeline.process and the sink, less its CPU inside the model's call;
-    the reader thread's decoding and the model's own threads are not in it)."""
-    model = ThreadCpu(backend)
-    proc = Pipeline(Estimator("xtion-pro", model), PersonTracker(frame_rate=30))
+    the reader thread's decoding and the model's own threads are not in it). ``backends``: the model's
+    instances, run at once on successive frames (Pipeline.models)."""
+    models = [ThreadCpu(b) for b in backends]
+    proc = Pipeline(Estimator("xtion-pro", models[0]), PersonTracker(frame_rate=30), models=models)
     log = JsonlLog(out_dir / "run.jsonl")
     vid = VideoOut(out_dir / "run.mp4", 30) if video_out else None
     dist = [0, 0]
@@ -132,7 +150,7 @@ def end_to_end(backend, video: Path, out_dir: Path, video_out: bool):
         log.close()
         if vid:
             vid.close()
-    in_model = model.cpu_s.get(processing_thread, 0.0)  # none when the model runs ahead in its own thread
+    in_model = sum(m.cpu_s.get(processing_thread, 0.0) for m in models)  # none: the model runs ahead in its own
     return stats, dist[0] / dist[1], 1000 * (cpu[0] - in_model) / max(stats.frames, 1)
 
 
@@ -265,24 +283,31 @@ def main() -> None:
         frames = make_video(video, args.frames)
         print(f"# video: {args.frames} frames 640x480 mp4v, two people "
               f"(astronaut photo scaled 0.8->0.25 and 0.3->0.55)")
-        print("input  bare_ms/frame  e2e_fps  ratio  ratio_in_run  p50_ms  p95_ms  "
+        threads = default_threads()
+        print(f"# the model: bare with {threads} thread(s); end to end and bare_split as {threads} one-thread "
+              "instance(s), as egodist run on a file")
+        print("input  bare_ms/frame  e2e_fps  ratio  ratio_split  ratio_in_run  p50_ms  p95_ms  "
               "frames_with_person  people_with_distance  extra_cpu_ms  extra")
         for size in args.sizes:
-            backend = MoveNet(input_size=size)
-            for f in frames[:10]:
-                backend(f)  # warm up
+            backend = MoveNet(input_size=size, num_threads=threads)
+            split = BackendSpec(input_size=size, tiles="off", threads=threads).one_thread_models()
+            for m in (backend, *split):
+                for f in frames[:10]:
+                    m(f)  # warm up
             variants = [False, True] if args.video_out else [False]
             for vo in variants:
-                runs_b, runs_e = [], []
+                runs_b, runs_s, runs_e = [], [], []
                 for _ in range(args.repeat):
                     runs_b.append(bare(backend, frames))
-                    runs_e.append(end_to_end(backend, video, tmp, vo))
+                    runs_s.append(bare_split(split, frames))
+                    runs_e.append(end_to_end(split, video, tmp, vo))
                     assert runs_e[-1][0].frames == len(frames), runs_e[-1][0].error
                 b_s, found = min(runs_b)
+                s_s = min(runs_s)
                 stats, with_d, _ = min(runs_e, key=lambda r: r[0].wall_s)
                 extra_cpu = min(r[2] for r in runs_e)
                 print(f"{size:>5}  {1000 * b_s / len(frames):>13.1f}  {stats.fps:>7.1f}  {stats.wall_s / b_s:>5.3f}  "
-                      f"{stats.wall_s / stats.pose_s:>12.3f}  "
+                      f"{stats.wall_s / s_s:>11.3f}  {stats.wall_s / (stats.pose_s / len(split)):>12.3f}  "
                       f"{stats.percentile_ms(50, 'service'):>6.1f}  {stats.percentile_ms(95, 'service'):>6.1f}  "
                       f"{found:>18.2f}  {with_d:>20.2f}  {extra_cpu:>12.2f}  {'+ annotated mp4' if vo else ''}")
         if args.live_fps:
@@ -309,8 +334,10 @@ def main() -> None:
         real_recall(args.sizes, args.data)
     print(f"# load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     print(f"# fastest of {args.repeat} alternating runs each")
-    print("# ratio = end-to-end wall time / bare pose inference time on the same frames (target <= 1.10);")
-    print("# ratio_in_run = end-to-end wall time / the pose model's own time inside that run (same load)")
+    print("# ratio = end-to-end wall time / bare pose inference time on the same frames, the model with all its "
+          "threads (issue 25: <= 1.05);")
+    print("# ratio_split = end-to-end wall time / the one-thread instances alone on alternate frames at once")
+    print("# ratio_in_run = end-to-end wall time / the pose model's own time inside that run, per instance (same load)")
     print("# p50/p95 = per-frame latency from the model taking the frame to its JSON line being flushed")
     print("# extra_cpu_ms = CPU ms per frame of the work around the model (distance, tracking, smoothing, the "
           "record and its JSON line): the processing thread's CPU outside the model's call, least of the runs")

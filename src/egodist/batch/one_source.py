@@ -109,7 +109,8 @@ def build_pipeline(settings: PipelineSettings, source, frames_origin: str | None
     """The run's Pipeline: estimator, tracker and smoother, and the scene settings. With no camera the
     source's own intrinsics (a bag's CameraInfo, a RealSense) are used where it has them
     (``frames_origin`` names them in the records), or each image's EXIF camera (an image folder).
-    ``backend``: a pose model already loaded, else the settings' is loaded (ModelRefused when it cannot)."""
+    ``backend``: a pose model already loaded, else the settings' is loaded (ModelRefused when it cannot):
+    on a file with the model on every frame, as one-thread instances that run at once (``Pipeline.models``)."""
     from egodist.estimator import Estimator
     from egodist.pose.movenet import ModelError
     from egodist.stream.process import Pipeline
@@ -122,15 +123,22 @@ def build_pipeline(settings: PipelineSettings, source, frames_origin: str | None
             tracker = PersonTracker(frame_rate=getattr(source, "fps", None) or 30.0, lost_s=settings.lost_s)
         except TrackingUnavailable as exc:
             _say(f"egodist run: {exc}; going on without ids or smoothing (use --no-track to silence this)")
+    live = bool(getattr(source, "live", False))
+    keyframes = keyframe_policy(settings, live=live)
     try:
-        estimator = Estimator(settings.camera, backend or settings.backend.build(), method=settings.method,
-                              min_score=settings.min_score, pitch_deg=settings.pitch_deg)
+        models = None
+        if backend is None and keyframes is None and not live:
+            # A file with the model on every frame: its threads as one-thread models on successive
+            # frames at once (more frames a second than one model with all the threads; the same poses).
+            models = settings.backend.one_thread_models()
+        estimator = Estimator(settings.camera, backend or (models[0] if models else settings.backend.build()),
+                              method=settings.method, min_score=settings.min_score, pitch_deg=settings.pitch_deg)
     except (ModelError, ValueError) as exc:
         raise ModelRefused(str(exc)) from None
     from_frames = settings.camera is None and frames_origin != "exif"
     return Pipeline(estimator, tracker, camera_from_frames=from_frames, frames_origin=frames_origin,
-                    pitch_from_frames=settings.pitch_deg is None, scene=settings.scene,
-                    keyframes=keyframe_policy(settings, live=bool(getattr(source, "live", False))))
+                    pitch_from_frames=settings.pitch_deg is None, scene=settings.scene, keyframes=keyframes,
+                    models=models)
 
 
 def install_stop_handlers(stop: threading.Event) -> Callable[[], None]:
@@ -238,8 +246,10 @@ class SourceWorker:
     """Runs sources one after the other with one model (a pool worker, a Ray task, or this process)."""
 
     def __init__(self, settings: SourceSettings, backend=None):
+        """``backend``: a pose model already loaded; None: each source's pipeline loads the settings'
+        (once in a process: egodist.pose.spec.shared_model), as one-thread models on a file's frames."""
         self.settings = settings
-        self.backend = backend if backend is not None else settings.pipeline.backend.build()
+        self.backend = backend
 
     def process(self, job: SourceJob) -> SourceDone:
         try:

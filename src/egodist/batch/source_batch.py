@@ -54,7 +54,8 @@ def run_source_batch(sources: list[str], settings: SourceBatchSettings, backend=
     workers = 1 if settings.ray else min(settings.jobs, len(sources))
     spec = settings.source.pipeline.backend
     try:  # a model that cannot load is a usage error, before anything is written
-        backend = backend if backend is not None else spec.build()
+        if backend is None:
+            spec.one_thread_models()  # as a file's pipeline loads it (kept in this process for the sources)
     except (ModelError, ValueError) as exc:
         _say(exc)
         return EXIT_USAGE

@@ -113,6 +113,7 @@ class MoveNet:
         self._shape: tuple[int, int] | None = None
         self._lock = threading.Lock()  # one interpreter, one set of tensors: one call at a time (shared models)
         self.input_size = input_size
+        self.num_threads = threads
         self.min_person_score = min_person_score
         self.model_path = None if model_path is None else str(model_path)
 

@@ -7,12 +7,12 @@ from __future__ import annotations
 import os
 import threading
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from egodist.pose.base import PoseBackend
 
-SHARED_MODELS = 8  # loaded models kept per process (each distinct file, input size and thread count)
+SHARED_MODELS = 8  # loaded models kept per process (each distinct file, input size, thread count and copy)
 _shared: OrderedDict[tuple, PoseBackend] = OrderedDict()
 _shared_lock = threading.Lock()
 
@@ -50,7 +50,7 @@ def _file_key(kind: str, model: str | os.PathLike | None) -> tuple:
 
 
 def shared_model(kind: str = "movenet", model: str | os.PathLike | None = None, input_size: int | None = None,
-                 threads: int | None = None) -> PoseBackend:
+                 threads: int | None = None, copy: int = 0) -> PoseBackend:
     """The pose model for ``kind`` ("movenet" or "yolo"), ``model`` file (None: the default one), input
     size (None: the backend's default) and inference threads (None: as the backends take it), loaded
     once per process and shared by everyone who asks for the same (the most recent
@@ -58,7 +58,8 @@ def shared_model(kind: str = "movenet", model: str | os.PathLike | None = None, 
     output: each call sizes the input to its own image; a MoveNet call holds that model's lock while
     it runs (LiteRT's interpreter is one set of tensors), onnxruntime's ``run`` is thread-safe. Tiles
     and crops (egodist.pose.tiles.Tiled) are each caller's own, around the shared model. ModelError
-    or ValueError when it cannot be loaded (nothing is kept then)."""
+    or ValueError when it cannot be loaded (nothing is kept then). ``copy``: another instance of the
+    same model (its own interpreter, so its own lock), for callers that run several at once."""
     threads = threads or min(4, os.cpu_count() or 1)  # what the backends do with None
     if kind == "yolo":
         from egodist.pose import yolo
@@ -68,7 +69,7 @@ def shared_model(kind: str = "movenet", model: str | os.PathLike | None = None, 
         from egodist.pose import movenet
 
         size = input_size or movenet.DEFAULT_INPUT_SIZE
-    key = (kind, *_file_key(kind, model), size, threads)
+    key = (kind, *_file_key(kind, model), size, threads, copy)
     with _shared_lock:
         base = _shared.get(key)
         if base is None:
@@ -99,13 +100,22 @@ class BackendSpec:
     threads: int | None = None
     crops: bool = True
 
-    def build(self) -> PoseBackend:
+    def build(self, copy: int = 0) -> PoseBackend:
         """The backend, loaded now or the process's already loaded one of the same model file, input
-        size and threads (:func:`shared_model`); tiles and crops around it are this caller's own
-        (ModelError or ValueError when it cannot be loaded)."""
-        base = shared_model(self.kind, self.model, self.input_size, self.threads or default_threads())
+        size and threads (:func:`shared_model`; ``copy``: another instance); tiles and crops around it
+        are this caller's own (ModelError or ValueError when it cannot be loaded)."""
+        base = shared_model(self.kind, self.model, self.input_size, self.threads or default_threads(), copy)
         if self.tiles == "off":
             return base
         from egodist.pose.tiles import Tiled
 
         return Tiled(base, mode=self.tiles, tile_px=self.tile_px, refine=self.crops)
+
+    def one_thread_models(self) -> tuple[PoseBackend, ...]:
+        """The backend as one-thread instances, as many as its threads: for a run with the model on
+        every frame of a file, which calls them on successive frames at once (egodist.stream.runner).
+        On this 2-core machine two one-thread MoveNets on alternate frames give ~9% more frames a
+        second than one two-thread MoveNet (its threads wait on each other within a call), and the
+        same poses (benchmarks/stream.py prints both)."""
+        one = replace(self, threads=1)
+        return tuple(one.build(copy=i) for i in range(self.threads or default_threads()))

@@ -152,7 +152,7 @@ class YoloPose:
                 raise ModelError(f"{path} does not exist and cannot be made ({exc}); run "
                                  "'egodist models export-yolo' where Ultralytics is installed") from None
         opts = ort.SessionOptions()
-        opts.intra_op_num_threads = num_threads or min(4, os.cpu_count() or 1)
+        self.num_threads = opts.intra_op_num_threads = num_threads or min(4, os.cpu_count() or 1)
         try:
             self._sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own exception types

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,7 +33,7 @@ import numpy as np
 from egodist.camera import CameraError, CameraModel
 from egodist.camera.extrinsics import scene_pitch_deg
 from egodist.estimator import Estimator
-from egodist.pose.base import Pose
+from egodist.pose.base import Pose, PoseBackend
 from egodist.results import ImageResult, PersonDistance, rounded
 from egodist.sources.base import Frame, Intrinsics
 from egodist.sources.images import to_bgr8
@@ -164,13 +165,16 @@ class Pipeline:
         scene: build each frame's scene (SceneSettings), its groups held over the stream; None: no scene.
         keyframes: run the pose model on key frames only and carry the keypoints between them by
             optical flow (egodist.stream.keyframes.KeyFrames); None: the model on every frame.
+        models: instances of the estimator's pose model that ``detect`` may run at once, on successive
+            frames (a file's run: BackendSpec.one_thread_models); default: the estimator's own alone.
     """
 
     def __init__(self, estimator: Estimator, tracker=None, smoother: DepthSmoother | None = None, *,
                  camera_from_frames: bool = False, frames_origin: str | None = None,
                  pitch_from_frames: bool = False, scene: SceneSettings | None = None,
-                 keyframes: KeyFrames | None = None):
+                 keyframes: KeyFrames | None = None, models: Sequence[PoseBackend] | None = None):
         self.estimator = estimator
+        self.models: tuple[PoseBackend, ...] = tuple(models) if models else (estimator.backend,)
         self.keyframes = keyframes if keyframes is not None and keyframes.active else None
         self._prev_gray: np.ndarray | None = None
         self._prev_poses: list[Pose] = []
@@ -194,15 +198,16 @@ class Pipeline:
             smoother = DepthSmoother(systematic_log_sd=SYSTEMATIC_LOG_SD[estimator.method])
         self.smoother = smoother
 
-    def detect(self, frame: Frame) -> Detected:
+    def detect(self, frame: Frame, model: PoseBackend | None = None) -> Detected:
         """The pose model on one frame: the first stage of ``process``, for a runner that runs it ahead in
         its own thread (egodist.stream.runner). Only with the model on every frame (no key frames): its
-        poses then depend on the frame alone, not on the frames before."""
+        poses then depend on the frame alone, not on the frames before. ``model``: one of ``models``
+        (default the estimator's)."""
         if self.keyframes is not None:
             raise ValueError("with key frames the pose model's input depends on the frames before: use process()")
         t0 = time.perf_counter()
         frame = _as_bgr8(frame)
-        poses = self.estimator.backend(frame.image_bgr)
+        poses = (model or self.estimator.backend)(frame.image_bgr)
         return Detected(frame, poses, time.perf_counter() - t0)
 
     def process(self, frame: Frame, dropped: int = 0, detected: Detected | None = None) -> FrameResult:

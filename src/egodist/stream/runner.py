@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import queue
 import threading
 import time
 from collections import deque
@@ -77,54 +76,85 @@ class _Raised(NamedTuple):
 
 
 class _PosesAhead(_Frames):
-    """The pose model one frame ahead of the rest, in its own thread: with the model on every frame its
-    poses depend on the frame alone (Pipeline.detect). The model's inference releases the GIL, so a
-    frame's distances, tracking and outputs run while the model works on the next one, and a file takes
-    about the longer of the two per frame rather than their sum. Frames, the source's error and the
-    model's own come out in order; the model's result is the last item's fifth field."""
+    """The pose model ahead of the rest, in its own threads: with the model on every frame its poses
+    depend on the frame alone (Pipeline.detect). The model's inference releases the GIL, so a frame's
+    distances, tracking and outputs run while the model works on the next ones, and a file takes about
+    the longer of the two per frame rather than their sum. One thread per instance of the model in
+    ``Pipeline.models``, each on the next frame the reader has, at most two frames a thread ahead of the
+    loop; frames, the source's error and the model's own come out in the reader's order; the model's
+    result is the fifth field."""
 
     def __init__(self, reader: FrameReader, processor: Pipeline):
         super().__init__(reader)
         self._processor = processor
-        self._out: queue.Queue = queue.Queue(maxsize=1)
+        self._reading = threading.Lock()  # one thread takes the reader's next frame at a time: numbered in order
+        self._taken = 0  # frames (and the end, or an error) taken from the reader
+        self._given = 0  # ... given to the loop
+        self._ended = False  # the reader's end or an error met: nothing more is read
+        self._ready: dict[int, object] = {}  # number -> item, until the loop takes it
+        self._changed = threading.Condition()  # guards the counters, _ended and _ready
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._work, name="egodist-pose", daemon=True)
-        self._thread.start()
+        self._threads = [threading.Thread(target=self._work, args=(model,), name=f"egodist-pose-{i}", daemon=True)
+                         for i, model in enumerate(processor.models)]
+        for t in self._threads:
+            t.start()
 
-    def _work(self) -> None:
+    def _work(self, model) -> None:
+        room = self._room
         while not self._stop.is_set():
-            try:
-                item = super().get(timeout=0.1)
-                if item is not None and item is not _END:
-                    item = (*item[:4], self._processor.detect(item[0]))
-            except BaseException as exc:  # the source's or the model's: raised in the loop, in order
-                self._put(_Raised(exc))
-                return
-            if item is not None:
-                self._put(item)
-                if item is _END:
-                    return
-
-    def _put(self, item) -> None:
-        while not self._stop.is_set():
-            try:
-                self._out.put(item, timeout=0.1)
-                return
-            except queue.Full:
+            item, number = None, -1
+            with self._reading:  # the check and the read together: a frame's number is its place in the reader
+                with self._changed:
+                    if self._ended:
+                        return
+                    free = room()
+                if free:
+                    try:
+                        item = super().get(timeout=0.1)
+                    except BaseException as exc:  # the source's: raised in the loop, in its turn
+                        item = _Raised(exc)
+                    if item is not None:
+                        with self._changed:
+                            number, self._taken = self._taken, self._taken + 1
+                            self._ended = item is _END or isinstance(item, _Raised)
+            if not free:
+                with self._changed:
+                    self._changed.wait_for(lambda: room() or self._stop.is_set(), timeout=0.1)
                 continue
+            if item is None:
+                continue
+            if not isinstance(item, _Raised) and item is not _END:
+                try:
+                    item = (*item[:4], self._processor.detect(item[0], model))
+                except BaseException as exc:  # the model's: raised in the loop, in its turn, and no more read
+                    item = _Raised(exc)
+                    with self._changed:
+                        self._ended = True
+            with self._changed:
+                self._ready[number] = item
+                self._changed.notify_all()
+
+    def _room(self) -> bool:
+        """Fewer than two frames a thread read and not yet given to the loop (under ``_changed``)."""
+        return self._taken - self._given < 2 * len(self._threads)
 
     def get(self, timeout: float) -> tuple | None:
-        try:
-            item = self._out.get(timeout=timeout)
-        except queue.Empty:
-            return None
+        with self._changed:
+            if not self._changed.wait_for(lambda: self._given in self._ready, timeout=timeout):
+                return None
+            item = self._ready.pop(self._given)
+            self._given += 1
+            self._changed.notify_all()
         if isinstance(item, _Raised):
             raise item.error
-        return item
+        return item  # type: ignore[return-value]
 
     def close(self) -> None:
         self._stop.set()
-        self._thread.join()  # at most the model's call on the frame it has
+        with self._changed:
+            self._changed.notify_all()
+        for t in self._threads:
+            t.join()  # at most the model's call on the frame each has
 
 
 def run_stream(source, processor: Pipeline, sinks: list[Sink], *, stop: threading.Event | None = None,
@@ -132,8 +162,8 @@ def run_stream(source, processor: Pipeline, sinks: list[Sink], *, stop: threadin
                progress=None, stats: RunStats | None = None) -> RunStats:
     """Process ``source`` until it ends, ``stop`` is set, a sink returns False or max_frames.
     ``stats``: the RunStats to fill (a caller that shows them while the run goes on), else a new one.
-    With the pose model on every frame (no key frames) it runs one frame ahead in its own thread
-    (``_PosesAhead``); the records are the same.
+    With the pose model on every frame (no key frames) it runs ahead in its own threads, one for each
+    of ``processor.models`` (``_PosesAhead``); the records are the same.
 
     Latency is measured from the moment the reader thread had the frame to the moment every sink
     returned. A source error (e.g. a stream that does not come back) ends the run with
