@@ -57,11 +57,14 @@ def focal_lengths(camera: CameraModel, equation1: Equation1 | None = None) -> tu
     return float(fx), float(fy)
 
 
-class _Points:
+class PosePoints:
     """A pose's keypoints as Python floats: a cue's ends and lengths are a few operations on 2-vectors,
-    where numpy's per-call cost would be most of the time (measure_cues runs twice per person and frame)."""
+    where numpy's per-call cost would be most of the time. measure_cues runs several times per person
+    and frame (egodist.distance.fused): one PosePoints passed to each call on the same pose computes
+    each end once."""
 
     def __init__(self, pose: Pose, min_score: float):
+        self.pose, self.min_score = pose, min_score
         self.xy: list[list[float]] = np.asarray(pose.keypoints, dtype=float).tolist()
         self.ok: list[bool] = pose.visible(min_score).tolist()
         self._mids: dict[tuple[int, ...], tuple[float, float]] = {}
@@ -74,8 +77,15 @@ class _Points:
         added in order, as numpy's mean of so few points does."""
         m = self._mids.get(idx)
         if m is None:
-            pts = [self.xy[i] for i in idx]
-            m = (sum(p[0] for p in pts) / len(idx), sum(p[1] for p in pts) / len(idx))
+            if len(idx) == 1:
+                x, y = self.xy[idx[0]]
+                m = (x, y)
+            elif len(idx) == 2:
+                (x1, y1), (x2, y2) = self.xy[idx[0]], self.xy[idx[1]]
+                m = ((x1 + x2) / 2, (y1 + y2) / 2)
+            else:
+                pts = [self.xy[i] for i in idx]
+                m = (sum(p[0] for p in pts) / len(idx), sum(p[1] for p in pts) / len(idx))
             self._mids[idx] = m
         return m
 
@@ -91,14 +101,18 @@ class _Points:
 
 
 def measure_cues(pose: Pose, min_score: float = DEFAULT_MIN_SCORE, posture: PostureResult | None = None,
-                 noise_px: np.ndarray | None = None, leg_allowance: float = P.LEG_ALLOWANCE_LOG) -> list[Cue]:
+                 noise_px: np.ndarray | None = None, leg_allowance: float = P.LEG_ALLOWANCE_LOG,
+                 points: PosePoints | None = None) -> list[Cue]:
     """Every segment cue this pose allows (pixels of the original image, or of its level view).
     With a ``posture`` (egodist.distance.posture) the cues are gated by it (``apply_posture``).
     ``noise_px``: the keypoints' expected noise (per axis, pixels; ``keypoint_sd_px``): a thigh or
     shank seen on both sides then uses both where they agree within it (see below). ``leg_allowance``:
     how much shorter (log) the leg cues' prior lengths are taken, with as much again as their own
-    log-SD (priors.LEG_ALLOWANCE_LOG; 0: the standing ANSUR lengths)."""
-    pts = _Points(pose, min_score)
+    log-SD (priors.LEG_ALLOWANCE_LOG; 0: the standing ANSUR lengths). ``points``: this pose's
+    PosePoints from an earlier call (the ends computed once)."""
+    if points is not None and (points.pose is not pose or points.min_score != min_score):
+        raise ValueError("measure_cues: points of another pose or score threshold")
+    pts = points if points is not None else PosePoints(pose, min_score)
     cues: list[Cue] = []
 
     def add(name, a, b, length_m=None, direction=None, extra=0.0, note=""):
@@ -210,9 +224,11 @@ def _leg_ratio_ok(leg: Cue, torso: Cue, noise_px: np.ndarray | None) -> bool:
     if noise_px is None:
         return ratio >= LEG_RATIO_MIN
 
+    def mean_sq(idx: tuple[int, ...]) -> float:  # as np.mean(noise_px[idx] ** 2), on floats
+        return sum(float(noise_px[i]) * float(noise_px[i]) for i in idx) / len(idx)
+
     def rel(c: Cue) -> float:  # the segment length's relative SD: each end the mean of its keypoints
-        return math.sqrt(float(np.mean(noise_px[list(c.a)] ** 2) / len(c.a)
-                               + np.mean(noise_px[list(c.b)] ** 2) / len(c.b))) / c.length_px
+        return math.sqrt(mean_sq(c.a) / len(c.a) + mean_sq(c.b) / len(c.b)) / c.length_px
     return math.log(max(ratio, 1e-9)) >= math.log(LEG_RATIO_MIN) - 2.0 * math.hypot(rel(leg), rel(torso))
 
 

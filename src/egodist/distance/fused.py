@@ -39,6 +39,7 @@ from egodist.camera.undistort import distort_points, has_distortion
 from egodist.distance import priors as P
 from egodist.distance.cues import (
     Cue,
+    PosePoints,
     apply_posture,
     cue_covariance,
     focal_along,
@@ -204,31 +205,35 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     seen = pose if level is None else level.pose
     # The rough depth only sets the noise the posture is read against: the standing lengths, as before
     # the leg allowance, so the posture's reading does not move with it.
-    cues = measure_cues(seen, min_score, leg_allowance=0.0)
+    points = PosePoints(seen, min_score)  # the keypoints as floats, for each measure on this pose
+    cues = measure_cues(seen, min_score, leg_allowance=0.0, points=points)
     if not cues:
         return None, cues
     f = math.sqrt(fx * fy)
     rough = _rough_depth(cues, fx, fy)
     rough_noise = pose_noise_px(seen, rough, f, camera.image_size)
-    uncut = None  # the pose before the keypoints at the frame's edge were set aside
+    uncut, uncut_points = None, points  # the pose before the keypoints at the frame's edge were set aside
     if camera.image_size is not None:
         captured = distort_points(pose.keypoints, camera) if has_distortion(camera) else pose.keypoints
         edge = at_frame_edge(np.asarray(captured, float), camera.image_size, EDGE_SIGMAS * rough_noise)
         edge &= seen.visible(min_score)
         if edge.any():
             uncut, seen = seen, replace(seen, scores=np.where(edge, 0.0, seen.scores))
-            inside = measure_cues(seen, min_score, leg_allowance=0.0)
+            uncut_points, points = points, PosePoints(seen, min_score)
+            inside = measure_cues(seen, min_score, leg_allowance=0.0, points=points)
             if inside:
                 rough = _rough_depth(inside, fx, fy)
                 rough_noise = pose_noise_px(seen, rough, f, camera.image_size)
     # The posture, read against the keypoint noise expected at the cues' depth.
     posture = classify(seen, min_score, rough_noise)
     # The legs' choice of sides and the standing height's check need the noise: measure again.
-    cues = measure_cues(seen, min_score, noise_px=rough_noise * noise_scale, leg_allowance=leg_allowance)
+    cues = measure_cues(seen, min_score, noise_px=rough_noise * noise_scale, leg_allowance=leg_allowance,
+                        points=points)
     cues = apply_posture(cues, posture)
     if uncut is not None:  # the cues the frame's edge took away: reported with the reason, not combined
         have = {c.name for c in cues}
-        for c in measure_cues(uncut, min_score, noise_px=rough_noise * noise_scale, leg_allowance=leg_allowance):
+        for c in measure_cues(uncut, min_score, noise_px=rough_noise * noise_scale, leg_allowance=leg_allowance,
+                              points=uncut_points):
             if c.name not in have:
                 c.refused = EDGE_REFUSAL
                 cues.append(c)
