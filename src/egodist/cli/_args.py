@@ -286,7 +286,8 @@ def add_pose_arguments(parser: argparse.ArgumentParser, *, method: bool = True) 
                    help="keypoint confidence needed to use a point (default 0.2)")
     g.add_argument("--threads", type=THREADS, default=None, metavar="N",
                    help="inference threads of the pose model, per worker (default: the CPU cores shared among "
-                        "the --jobs workers, at least 1 and at most 4 each)")
+                        "the --jobs workers, at least 1 and at most 4 each); run on a recording with the model on "
+                        "every frame: N one-thread models on successive frames at once (the same records)")
     if not method:
         return
     g.add_argument("--method", default="fused", metavar="NAME",
