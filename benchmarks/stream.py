@@ -97,7 +97,7 @@ def bare_split(models, frames) -> float:
 
 class ThreadCpu:
     """A pose backend that adds up the CPU time each calling thread spends in the model (by thread id:
-    egodist run calls the model in its own thread, one frame ahead of the rest)."""
+    egodist run calls the model in its own threads, ahead of the rest)."""
 
     def __init__(self, backend):
         self.backend, self.name, self.cpu_s = backend, backend.name, {}

@@ -114,8 +114,9 @@ class BackendSpec:
     def one_thread_models(self) -> tuple[PoseBackend, ...]:
         """The backend as one-thread instances, as many as its threads: for a run with the model on
         every frame of a file, which calls them on successive frames at once (egodist.stream.runner).
-        On this 2-core machine two one-thread MoveNets on alternate frames give ~9% more frames a
-        second than one two-thread MoveNet (its threads wait on each other within a call), and the
-        same poses (benchmarks/stream.py prints both)."""
+        On the 2-core development machine two one-thread MoveNets on alternate frames take 4-5% less
+        time than one two-thread MoveNet at 384 px (18% at 256), and a video's run 13-18% less: their
+        Python pre- and post-processing overlap and their threads never wait on each other; the poses
+        are the same (benchmarks/stream.py's ratio and ratio_split)."""
         one = replace(self, threads=1)
         return tuple(one.build(copy=i) for i in range(self.threads or default_threads()))

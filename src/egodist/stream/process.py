@@ -207,7 +207,7 @@ class Pipeline:
             raise ValueError("with key frames the pose model's input depends on the frames before: use process()")
         t0 = time.perf_counter()
         frame = _as_bgr8(frame)
-        poses = (model or self.estimator.backend)(frame.image_bgr)
+        poses = (model if model is not None else self.estimator.backend)(frame.image_bgr)
         return Detected(frame, poses, time.perf_counter() - t0)
 
     def process(self, frame: Frame, dropped: int = 0, detected: Detected | None = None) -> FrameResult:
