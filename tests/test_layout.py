@@ -179,3 +179,17 @@ def test_the_batch_package_knows_nothing_of_the_command_line():
             elif getattr(node, "id", None) == "Namespace" or getattr(node, "attr", None) == "Namespace":
                 bad.append(f"{me}: Namespace at line {getattr(node, 'lineno', '?')}")
     assert bad == []
+
+
+def test_importing_egodist_loads_no_heavy_library_a_command_may_not_need():
+    # `egodist --help`, a refusal and every worker start pay for what `import egodist` loads: the libraries
+    # below are imported where they are used (scipy.special alone was 0.4 s of every command's start).
+    import subprocess
+    import sys
+
+    heavy = ["scipy", "ai_edge_litert", "onnxruntime", "supervision", "trackers", "matplotlib", "pandas",
+             "pyarrow", "ray", "rclpy", "skimage"]
+    code = ("import sys, egodist, egodist.cli.main; "
+            f"print(' '.join(sorted({{m.split('.')[0] for m in sys.modules}} & set({heavy!r}))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == []

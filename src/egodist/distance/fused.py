@@ -32,7 +32,6 @@ import statistics
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.special import erfc, erfcx
 
 from egodist.camera import CameraModel
 from egodist.camera.undistort import distort_points, has_distortion
@@ -89,6 +88,8 @@ def _emg_pdf(r: np.ndarray, sd: np.ndarray, scale: float, gauss: np.ndarray | No
     as 0.5 lam exp(-r^2 / 2 sd^2) erfcx(a), which does not overflow when r is far on the near side.
     Each form is computed only where it is the one used. ``gauss``: exp(-r^2 / 2 sd^2), when the
     caller has it already."""
+    from scipy.special import erfc, erfcx  # here: scipy.special costs 0.4 s of every command's start
+
     lam = 1.0 / scale
     arg = (lam * sd * sd - r) / (sd * math.sqrt(2.0))
     near = arg >= 0
