@@ -10,11 +10,15 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from egodist.batch.settings import PipelineSettings, SourceSettings
 from egodist.batch.sources import SourceDone, SourceJob, count_lines
 from egodist.camera import CameraError
 from egodist.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_SOME_FAILED, EXIT_USAGE, OutputError
+
+if TYPE_CHECKING:
+    from egodist.pose.base import PoseBackend
 
 
 class ModelRefused(Exception):
@@ -105,12 +109,22 @@ def keyframe_policy(settings: PipelineSettings, live: bool):
     return KeyFrames(pose_rate_hz=settings.pose_rate_hz, cpu_fraction=settings.cpu_fraction, auto=auto)
 
 
+def pose_models(settings: PipelineSettings, live: bool) -> tuple[PoseBackend, ...]:
+    """The pose model instances a run's pipeline uses (loaded now, or the process's already loaded ones;
+    ModelError or ValueError when they cannot be): on a recording with the model on every frame, its
+    threads as one-thread models on successive frames at once (more frames a second than one model with
+    all the threads; the same poses); else the one model."""
+    if not live and keyframe_policy(settings, live=False) is None:
+        return settings.backend.one_thread_models()
+    return (settings.backend.build(),)
+
+
 def build_pipeline(settings: PipelineSettings, source, frames_origin: str | None = None, backend=None):
     """The run's Pipeline: estimator, tracker and smoother, and the scene settings. With no camera the
     source's own intrinsics (a bag's CameraInfo, a RealSense) are used where it has them
     (``frames_origin`` names them in the records), or each image's EXIF camera (an image folder).
-    ``backend``: a pose model already loaded, else the settings' is loaded (ModelRefused when it cannot):
-    on a file with the model on every frame, as one-thread instances that run at once (``Pipeline.models``)."""
+    ``backend``: a pose model already loaded, else the settings' are loaded (``pose_models``; ModelRefused
+    when they cannot be)."""
     from egodist.estimator import Estimator
     from egodist.pose.movenet import ModelError
     from egodist.stream.process import Pipeline
@@ -126,13 +140,9 @@ def build_pipeline(settings: PipelineSettings, source, frames_origin: str | None
     live = bool(getattr(source, "live", False))
     keyframes = keyframe_policy(settings, live=live)
     try:
-        models = None
-        if backend is None and keyframes is None and not live:
-            # A file with the model on every frame: its threads as one-thread models on successive
-            # frames at once (more frames a second than one model with all the threads; the same poses).
-            models = settings.backend.one_thread_models()
-        estimator = Estimator(settings.camera, backend or (models[0] if models else settings.backend.build()),
-                              method=settings.method, min_score=settings.min_score, pitch_deg=settings.pitch_deg)
+        models = (backend,) if backend is not None else pose_models(settings, live)
+        estimator = Estimator(settings.camera, models[0], method=settings.method, min_score=settings.min_score,
+                              pitch_deg=settings.pitch_deg)
     except (ModelError, ValueError) as exc:
         raise ModelRefused(str(exc)) from None
     from_frames = settings.camera is None and frames_origin != "exif"

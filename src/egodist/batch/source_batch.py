@@ -27,7 +27,7 @@ def run_source_batch(sources: list[str], settings: SourceBatchSettings, backend=
     """Every source into ``settings.out``, in order; the exit status (0, 1 when a source failed, 2
     refused before any work, 130 stopped with the finished sources kept for --resume). ``backend``: the
     pose model already loaded in this process (else loaded here: one that cannot load is refused)."""
-    from egodist.batch.one_source import SourceWorker, keyframe_policy
+    from egodist.batch.one_source import SourceWorker, pose_models
     from egodist.batch.sources import SourceBatch, SourceDone
     from egodist.pose.movenet import ModelError
     from egodist.safe_output import check_output, is_stream_target
@@ -55,10 +55,7 @@ def run_source_batch(sources: list[str], settings: SourceBatchSettings, backend=
     spec = settings.source.pipeline.backend
     try:  # a model that cannot load is a usage error, before anything is written
         if backend is None:  # loaded as each source's pipeline will load it, and kept in this process for them
-            if keyframe_policy(settings.source.pipeline, live=False) is None:
-                spec.one_thread_models()
-            else:
-                spec.build()
+            pose_models(settings.source.pipeline, live=False)
     except (ModelError, ValueError) as exc:
         _say(exc)
         return EXIT_USAGE
