@@ -39,6 +39,21 @@ def test_the_shipped_statistics_are_what_the_data_give():
     assert ansur_priors.main(["--data", str(ANSUR), "--check"]) == 0
 
 
+def test_a_segment_lists_blocks_are_the_populations_numbers_in_that_order_and_cannot_be_changed():
+    names = ("knee_ankle", "ear_torso", "shoulder_hip")
+    idx = [SEGMENTS.index(n) for n in names]
+    b = ADULTS.blocks(names)
+    assert np.array_equal(b.offset_log, ADULTS.offset_log[idx])
+    assert np.array_equal(b.convention_cov, ADULTS.convention_cov[np.ix_(idx, idx)])
+    for k, c in enumerate(ADULTS.components):
+        assert np.array_equal(b.log_means[k], c.log_mean[idx])
+        assert np.array_equal(b.log_covs[k], c.log_cov[np.ix_(idx, idx)])
+    assert ADULTS.blocks(names) is b  # kept for the next person
+    assert ADULTS.blocks(names[::-1]).log_means[0][0] == b.log_means[0][-1]  # another order, its own block
+    with pytest.raises(ValueError):
+        b.log_covs[0][0, 0] = 1.0  # shared by every caller: read-only
+
+
 @needs_ansur
 def test_the_mixture_is_the_real_population_with_both_sexes_weighed_equally():
     # Pool the real people with weights that make men and women count equally: the mixture's mean

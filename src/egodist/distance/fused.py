@@ -284,7 +284,7 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     # 2. The population posterior from the clean cues.
     # A cue in doubt (P(clean) below 1) weighs less: its variance grows by 1 / P(clean).
     doubt = np.diag((1.0 / np.maximum(p_clean[used], 0.05) - 1.0) * sd[used] ** 2)
-    post = population_posterior(u[used], [cues[i].name for i in used], noise[np.ix_(used, used)] + doubt,
+    post = population_posterior(u[used], [cues[i].name for i in used], noise[used][:, used] + doubt,
                                 population, offsets=view[used], scale_log_sd=camera.focal_log_sd,
                                 person_extra=offset[used] ** 2)
     # Foreshortening only makes cues read far. When the cues disagree beyond what their noise and

@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
@@ -68,6 +69,16 @@ class Component:
     n: int
 
 
+class SegmentBlocks(NamedTuple):
+    """A population's numbers for a list of segments: the landmark offsets' shift of each log length, the
+    convention covariance, and each component's mean (rows) and covariance (first axis)."""
+
+    offset_log: np.ndarray
+    convention_cov: np.ndarray
+    log_means: np.ndarray
+    log_covs: np.ndarray
+
+
 @dataclass(frozen=True)
 class Population:
     """A Gaussian mixture over log segment lengths plus the keypoint-convention covariance."""
@@ -78,6 +89,28 @@ class Population:
 
     def index(self, names) -> list[int]:
         return [SEGMENTS.index(n) for n in names]
+
+    def blocks(self, names: tuple[str, ...]) -> SegmentBlocks:
+        """The population's numbers for these segments, in this order (kept: a pose's cues come in a few
+        combinations, and the posterior takes them for every person and frame)."""
+        cache = self._blocks
+        got = cache.get(names)
+        if got is None:
+            if len(cache) >= 256:  # any order of any subset is allowed: bounded all the same
+                cache.clear()
+            idx = self.index(names)
+            ix = np.ix_(idx, idx)
+            got = SegmentBlocks(self.offset_log[idx], self.convention_cov[ix],
+                                np.stack([c.log_mean[idx] for c in self.components]),
+                                np.stack([c.log_cov[ix] for c in self.components]))
+            for a in got:
+                a.setflags(write=False)  # shared by every caller
+            cache[names] = got
+        return got
+
+    @cached_property
+    def _blocks(self) -> dict[tuple[str, ...], SegmentBlocks]:
+        return {}
 
     @cached_property
     def _moments(self) -> tuple[np.ndarray, np.ndarray]:

@@ -18,9 +18,11 @@ spread between the components (whether the person is a man or a woman) is system
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from statistics import NormalDist
+from typing import NamedTuple
 
 import numpy as np
 
@@ -31,12 +33,28 @@ INV_SQRT2 = 1.0 / math.sqrt(2.0)
 _STD_NORMAL = NormalDist()
 
 
+@functools.lru_cache(maxsize=64)
+def _normal_quantile(p: float) -> float:
+    """The standard normal's quantile (the intervals ask for the same few, for every person)."""
+    return _STD_NORMAL.inv_cdf(p)
+
+
 def _log_ndtr(t: float) -> float:
     """log Phi(t), also far in the lower tail (where Phi underflows): the asymptotic series there."""
     if t > -20.0:
         return math.log(0.5 * math.erfc(-t * INV_SQRT2))
     q = 1.0 / (t * t)
     return -0.5 * t * t - math.log(-t) - 0.5 * math.log(2 * math.pi) + math.log1p(-q + 3 * q * q - 15 * q ** 3)
+
+
+class _Terms(NamedTuple):
+    """A mixture's numbers for its CDF (LogDepthPosterior._terms)."""
+
+    fold_p: float
+    lam: float  # the fold's rate
+    keep: float  # 1 - fold_p
+    p_lam: float  # fold_p * lam
+    comps: list[tuple[float, float, float, float, float, float]]  # w, m, sd, sd sqrt(2 pi), lam sd, lam^2 v / 2
 
 
 @dataclass(frozen=True)
@@ -67,27 +85,32 @@ class LogDepthPosterior:
         """The mixture's CDF and density at x."""
         return self._cdf_density(x, self._terms())
 
-    def _terms(self) -> list[tuple[float, float, float, float]]:
-        """(weight, mean, variance, SD) of each component, as Python floats: the mixture has a few
-        components and the quantiles' Newton steps evaluate it per person and frame, where numpy's
-        per-call cost on arrays of two would be most of the time."""
-        return [(w, m, v, math.sqrt(v)) for w, m, v in
-                zip(self.weights.tolist(), self.means.tolist(), self.variances.tolist(), strict=True)]
-
-    def _cdf_density(self, x: float, terms: list[tuple[float, float, float, float]]) -> tuple[float, float]:
-        cdf = dens = 0.0
+    def _terms(self) -> _Terms:
+        """Each component's numbers as Python floats, with the parts of the CDF that do not depend on x: the
+        mixture has a few components and the quantiles' Newton steps evaluate it per person and frame,
+        where numpy's per-call cost on arrays of two would be most of the time."""
         p = self.fold_p
         lam = 1.0 / self.fold_scale if p > 0 else 0.0
-        for w, m, v, sd in terms:
+        comps = []
+        for w, m, v in zip(self.weights.tolist(), self.means.tolist(), self.variances.tolist(), strict=True):
+            sd = math.sqrt(v)
+            comps.append((w, m, sd, sd * SQRT_2PI, lam * sd, 0.5 * lam * lam * v))
+        return _Terms(p, lam, 1.0 - p, p * lam, comps)
+
+    @staticmethod
+    def _cdf_density(x: float, terms: _Terms) -> tuple[float, float]:
+        cdf = dens = 0.0
+        p, lam, keep, p_lam, comps = terms
+        for w, m, sd, norm, lam_sd, half_l2v in comps:
             z = (x - m) / sd
             c = 0.5 * math.erfc(-z * INV_SQRT2)
-            d = math.exp(-0.5 * z * z) / (sd * SQRT_2PI)
+            d = math.exp(-0.5 * z * z) / norm
             if p > 0:
                 # N - F, F ~ Exp(rate lam): CDF = Phi(z) + exp(lam (x - m) + lam^2 v / 2) Phi(-z - lam sd), and
                 # its density lam exp(...) Phi(...) (the Phi(z) terms' densities cancel)
-                tail = math.exp(min(lam * (x - m) + 0.5 * lam * lam * v + _log_ndtr(-z - lam * sd), 700.0))
+                tail = math.exp(min(lam * (x - m) + half_l2v + _log_ndtr(-z - lam_sd), 700.0))
                 c += p * tail
-                d = (1.0 - p) * d + p * lam * tail
+                d = keep * d + p_lam * tail
             cdf += w * c
             dens += w * d
         return cdf, dens
@@ -103,15 +126,17 @@ class LogDepthPosterior:
         moment-matched normal, kept inside a bracket that every step narrows (the fold's tail makes the
         CDF skewed), to 1e-10 in log-depth; root bracketing where Newton does not settle."""
         ps = np.asarray(ps, float)
-        sd = np.sqrt(self.variances)
-        if not (np.isfinite(self.means).all() and np.isfinite(sd).all() and np.isfinite(self.weights).all()):
+        if not all(math.isfinite(w) and math.isfinite(m) and math.isfinite(v) and v >= 0 for w, m, v in
+                   zip(self.weights.tolist(), self.means.tolist(), self.variances.tolist(), strict=True)):
             return np.full(ps.shape, math.nan)  # degenerate keypoints: the caller reports no distance
-        reach = 9 * sd + (40 * self.fold_scale if self.fold_p > 0 else 0.0)
-        lo, hi = float(np.min(self.means - reach)), float(np.max(self.means + 9 * sd))
-        mean, spread, terms = self.mean, math.sqrt(self.variance), self._terms()
+        terms = self._terms()
+        tail_reach = 40 * self.fold_scale if self.fold_p > 0 else 0.0
+        lo = min(m - (9 * sd + tail_reach) for _, m, sd, *_ in terms.comps)
+        hi = max(m + 9 * sd for _, m, sd, *_ in terms.comps)
+        mean, spread = self.mean, math.sqrt(self.variance)
         out = np.empty(ps.shape)
         for i, p in enumerate(ps.ravel().tolist()):
-            x = min(max(mean + spread * _STD_NORMAL.inv_cdf(p), lo), hi) if 0 < p < 1 else lo if p <= 0 else hi
+            x = min(max(mean + spread * _normal_quantile(p), lo), hi) if 0 < p < 1 else lo if p <= 0 else hi
             below, above = lo, hi
             settled = False
             for _ in range(40):
@@ -175,30 +200,34 @@ def population_posterior(u: np.ndarray, segments: list[str], noise_cov: np.ndarr
     person_extra: per cue, a variance that stays with the person from frame to frame (a posture's
         depth offset): added to the population's, systematic too."""
     u = np.asarray(u, float)
-    idx = population.index(segments)
-    ix = np.ix_(idx, idx)
-    shift = population.offset_log[idx] + (0.0 if offsets is None else np.asarray(offsets, float))
-    conv = population.convention_cov[ix]
+    blocks = population.blocks(tuple(segments))
+    shift = blocks.offset_log + (0.0 if offsets is None else np.asarray(offsets, float))
+    conv = blocks.convention_cov
     if person_extra is not None:
         conv = conv + np.diag(np.asarray(person_extra, float))
     noise = np.asarray(noise_cov, float)
-    one = np.ones(len(idx))
-    log_w, means, variances, sys_var = [], [], [], []
-    for c in population.components:
-        v = c.log_mean[idx] + shift - u
-        person = c.log_cov[ix] + conv
-        cov = person + noise
-        ci1 = np.linalg.solve(cov, one)
-        prec = float(one @ ci1)
-        a = ci1 / prec
-        xhat = float(a @ v)
-        r = v - xhat
-        _, logdet = np.linalg.slogdet(cov)
-        fit = float(r @ np.linalg.solve(cov, r))
-        log_w.append(math.log(c.weight) - 0.5 * fit - 0.5 * logdet - 0.5 * math.log(prec))
+    one = np.ones(len(segments))
+    # Every component at once (numpy's solve and slogdet take a stack of matrices: one call each).
+    persons = blocks.log_covs + conv
+    covs = persons + noise
+    ci1s = np.linalg.solve(covs, one[None, :, None])[..., 0]
+    _, logdets = np.linalg.slogdet(covs)
+    means, precs, residuals = [], [], []
+    for k in range(len(population.components)):
+        v = blocks.log_means[k] + shift - u
+        prec = float(one @ ci1s[k])
+        xhat = float((ci1s[k] / prec) @ v)
         means.append(xhat)
+        precs.append(prec)
+        residuals.append(v - xhat)
+    fits = np.linalg.solve(covs, np.array(residuals)[..., None])[..., 0]
+    log_w, variances, sys_var = [], [], []
+    for k, c in enumerate(population.components):
+        a, prec, r = ci1s[k] / precs[k], precs[k], residuals[k]
+        fit = float(r @ fits[k])  # how well component k explains the cues' pattern
+        log_w.append(math.log(c.weight) - 0.5 * fit - 0.5 * float(logdets[k]) - 0.5 * math.log(prec))
         variances.append(1.0 / prec + scale_log_sd ** 2)
-        sys_var.append(float(a @ person @ a) + scale_log_sd ** 2)
+        sys_var.append(float(a @ persons[k] @ a) + scale_log_sd ** 2)
     lw = np.array(log_w)
     w = np.exp(lw - lw.max())
     return LogDepthPosterior(w / w.sum(), np.array(means), np.array(variances), np.array(sys_var))
