@@ -27,27 +27,16 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 
-class Replay:
-    """A pose backend that gives the poses found before, frame by frame (as frame_overhead.py's, which
-    is not imported here: it puts this checkout's src first on the path, and ``--src`` must win)."""
-
-    name = "replay"
-
-    def __init__(self, poses):
-        self.poses, self.i = poses, 0
-
-    def __call__(self, image):
-        self.i += 1
-        return self.poses[self.i - 1]
-
-
 def child(poses_file: Path, warm: int, n: int, fuse_only: bool) -> None:
     """The replay, in the process valgrind counts."""
-    import egodist
+    import egodist  # first: from ``--src`` (PYTHONPATH); frame_overhead puts this checkout's src first on the path
+
+    sys.path.insert(0, str(HERE))
     from egodist.estimator import Estimator
     from egodist.output.writers import json_line
     from egodist.stream.process import Pipeline
     from egodist.stream.track import PersonTracker
+    from frame_overhead import Replay
 
     assert Path(egodist.__file__).resolve().is_relative_to(Path(os.environ["PYTHONPATH"]).resolve()), egodist.__file__
     frames, poses = pickle.loads(poses_file.read_bytes())
