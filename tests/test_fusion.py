@@ -7,7 +7,7 @@ import pytest
 
 from egodist.camera import CameraError, CameraModel
 from egodist.distance.equation1 import Equation1
-from egodist.distance.fused import combine, fuse, fused_distance
+from egodist.distance.fused import _combine, combine, fuse, fused_distance
 from egodist.distance.methods import METHODS
 from egodist.estimator import Estimator, people_from_poses
 from egodist.pose.base import KP
@@ -130,6 +130,21 @@ def test_combine_is_one_sided():
     near, *_ = combine(np.log([5.0, 5.0, 5.0, 2.5]), sd)
     assert abs(far - math.log(5.0)) < 0.03
     assert abs(far - math.log(5.0)) <= abs(near - math.log(5.0)) + 1e-9
+
+
+def test_a_second_combine_on_the_same_cues_keeps_the_unchanged_rows_and_gives_the_fresh_numbers():
+    # fuse's robust step runs twice on the same cues, the second time with some SDs widened: the rows of
+    # the cues whose SD is the same are kept from the first call, and must give what a fresh call gives.
+    y = np.log([4.0, 5.0, 5.2, 9.0])
+    _, _, _, _, grid = _combine(y, np.full(4, 0.08), size_log_sd=0.0)
+    for sd in (np.array([0.08, 0.2, 0.08, 0.08]), np.array([0.3, 0.08, 0.08, 0.5]), np.full(4, 0.08)):
+        kept = _combine(y, sd, size_log_sd=0.0, before=grid)
+        fresh = _combine(y, sd, size_log_sd=0.0)
+        assert kept[:3] == fresh[:3] and np.array_equal(kept[3], fresh[3])
+        for a, b in zip(kept[4][3:], fresh[4][3:], strict=True):
+            assert np.array_equal(a, b)
+    other = _combine(y + 0.01, np.full(4, 0.08), size_log_sd=0.0, before=grid)  # other cues: a grid of their own
+    assert other[:3] == _combine(y + 0.01, np.full(4, 0.08), size_log_sd=0.0)[:3]
 
 
 def test_intervals_are_calibrated_on_a_synthetic_population():

@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 import statistics
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -103,6 +104,31 @@ def _emg_pdf(r: np.ndarray, sd: np.ndarray, scale: float, gauss: np.ndarray | No
     return out
 
 
+class CueGrid(NamedTuple):
+    """Each cue's clean density, likelihood and log likelihood over the candidate log-depths ``x``
+    (a row per cue), for the cues ``y`` with SDs ``sd``."""
+
+    y: np.ndarray
+    sd: np.ndarray
+    step: float
+    x: np.ndarray
+    clean: np.ndarray
+    like: np.ndarray
+    log_like: np.ndarray
+
+
+def _cue_grid(y: np.ndarray, sd: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rows of a CueGrid: each cue's clean density, likelihood and log likelihood over ``x``."""
+    # One row per cue, one column per candidate (numpy is fastest along the long grid axis).
+    r = y[:, None] - x[None, :]  # cue minus candidate: > 0 means the cue says farther
+    sdc = sd[:, None]
+    gauss = np.exp(-0.5 * (r / sdc) ** 2)
+    clean = (1 - P_SHORT - P_WRONG) * gauss / (sdc * math.sqrt(2 * math.pi))
+    short = P_SHORT * _emg_pdf(r, sdc, SHORT_SCALE, gauss)
+    like = clean + short + P_WRONG / (2 * WRONG_HALF_WIDTH)
+    return clean, like, np.log(like)
+
+
 def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004,
             size_log_sd: float = P.SIZE_SD) -> tuple[float, Interval, Interval, np.ndarray]:
     """Posterior over log-depth x from cues y_i = x + e_i (+ f_i >= 0 when foreshortened).
@@ -114,19 +140,27 @@ def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004,
     term (``size_log_sd``), shared by all cues, is convolved in afterwards (0: not). Returns (median, 68% interval, 95%
     interval, clean probabilities at the median), all in log-depth. A 0.004 grid is within 1e-4 of a
     0.0005 grid in log-depth (quantiles are read at the bins' right edges), at a quarter of the cost."""
+    return _combine(y, sd, grid_step, size_log_sd)[:4]
+
+
+def _combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004, size_log_sd: float = P.SIZE_SD,
+             before: CueGrid | None = None) -> tuple[float, Interval, Interval, np.ndarray, CueGrid]:
+    """combine, and its grid. ``before``: the grid of an earlier call on the same cues (the same y and
+    grid step), whose rows are kept for the cues whose SD has not changed: the same numbers."""
     y = np.asarray(y, float)
     sd = np.asarray(sd, float)
-    lo, hi = y.min() - 1.5, y.max() + 1.5
-    x = np.arange(lo, hi, grid_step)
-    # One row per cue, one column per candidate (numpy is fastest along the long grid axis).
-    r = y[:, None] - x[None, :]  # cue minus candidate: > 0 means the cue says farther
-    sdc = sd[:, None]
-    gauss = np.exp(-0.5 * (r / sdc) ** 2)
-    clean = (1 - P_SHORT - P_WRONG) * gauss / (sdc * math.sqrt(2 * math.pi))
-    short = P_SHORT * _emg_pdf(r, sdc, SHORT_SCALE, gauss)
-    wrong = P_WRONG / (2 * WRONG_HALF_WIDTH)
-    like = clean + short + wrong
-    logpost = np.log(like).sum(axis=0)  # at most six cues: numpy adds them in order, either way round
+    if before is not None and before.step == grid_step and np.array_equal(before.y, y):
+        x = before.x
+        clean, like, log_like = before.clean, before.like, before.log_like
+        rows = np.flatnonzero(before.sd != sd)
+        if rows.size:
+            clean, like, log_like = clean.copy(), like.copy(), log_like.copy()
+            clean[rows], like[rows], log_like[rows] = _cue_grid(y[rows], sd[rows], x)
+    else:
+        lo, hi = y.min() - 1.5, y.max() + 1.5
+        x = np.arange(lo, hi, grid_step)
+        clean, like, log_like = _cue_grid(y, sd, x)
+    logpost = log_like.sum(axis=0)  # at most six cues: numpy adds them in order, either way round
     post = np.exp(logpost - logpost.max())
     # Shared body size: every cue scales together, so it widens the posterior without moving it.
     if size_log_sd > 0:
@@ -138,7 +172,7 @@ def combine(y: np.ndarray, sd: np.ndarray, grid_step: float = 0.004,
     med, lo68, hi68, lo95, hi95 = (float(v) for v in np.interp([0.5, 0.1587, 0.8413, 0.025, 0.975], cdf, edges))
     i = int(np.argmin(np.abs(x - med)))
     p_clean = clean[:, i] / like[:, i]
-    return med, (lo68, hi68), (lo95, hi95), p_clean
+    return med, (lo68, hi68), (lo95, hi95), p_clean, CueGrid(y, sd, grid_step, x, clean, like, log_like)
 
 
 def _median(values: list[float]) -> float:
@@ -275,9 +309,9 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     # again with each length no longer than the one expected there. A shorter one keeps its own
     # length: foreshortened, it really is that short in the image.
     noise, sd = spread(np.ones(len(cues)))
-    med0, _, _, p_kept = combine(y[keep], sd[keep], size_log_sd=0.0)
+    med0, _, _, p_kept, grid = _combine(y[keep], sd[keep], size_log_sd=0.0)
     noise, sd = spread(np.maximum(np.exp(med0 - y), 1.0))  # measured / expected length, at least 1
-    med0, _, _, p_kept = combine(y[keep], sd[keep], size_log_sd=0.0)
+    med0, _, _, p_kept, _ = _combine(y[keep], sd[keep], size_log_sd=0.0, before=grid)  # a cue not nearer keeps its row
     p_clean = np.zeros(len(cues))
     p_clean[keep] = p_kept
     used = [i for i in keep if p_clean[i] >= 0.5] or [keep[int(np.argmax(p_kept))]]
