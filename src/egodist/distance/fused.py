@@ -287,7 +287,8 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
         return None, cues
     u, y = u - moved, y + moved
     view = np.log([c.length_m / P.PRIORS[c.name].length_m for c in cues])  # 2D ear-torso: lateral offset
-    z0 = math.exp(_median(y[keep].tolist()))
+    y_kept = y[keep]
+    z0 = math.exp(_median(y_kept.tolist()))
     # Per-cue spread beyond keypoint noise: a view's or a bent torso's (extra_log_sd, changes as the
     # person moves), and a segment that may lie off the torso point's depth (depth_offset_m relative
     # to the depth: a seated person's legs stay where they are, so it counts as systematic).
@@ -309,9 +310,10 @@ def fuse(pose: Pose, camera: CameraModel, min_score: float = DEFAULT_MIN_SCORE, 
     # again with each length no longer than the one expected there. A shorter one keeps its own
     # length: foreshortened, it really is that short in the image.
     noise, sd = spread(np.ones(len(cues)))
-    med0, _, _, p_kept, grid = _combine(y[keep], sd[keep], size_log_sd=0.0)
+    med0, _, _, p_kept, grid = _combine(y_kept, sd[keep], size_log_sd=0.0)
     noise, sd = spread(np.maximum(np.exp(med0 - y), 1.0))  # measured / expected length, at least 1
-    med0, _, _, p_kept, _ = _combine(y[keep], sd[keep], size_log_sd=0.0, before=grid)  # a cue not nearer keeps its row
+    # The same cues, so the same grid: a cue not nearer than med0 keeps its SD and its row.
+    med0, _, _, p_kept, _ = _combine(y_kept, sd[keep], size_log_sd=0.0, before=grid)
     p_clean = np.zeros(len(cues))
     p_clean[keep] = p_kept
     used = [i for i in keep if p_clean[i] >= 0.5] or [keep[int(np.argmax(p_kept))]]
