@@ -286,8 +286,8 @@ def main() -> None:
         threads = default_threads()
         print(f"# the model: bare with {threads} thread(s); end to end and bare_split as {threads} one-thread "
               "instance(s), as egodist run on a file")
-        print("input  bare_ms/frame  e2e_fps  ratio  ratio_split  ratio_in_run  p50_ms  p95_ms  "
-              "frames_with_person  people_with_distance  extra_cpu_ms  extra")
+        print("input  bare_ms/frame  e2e_fps  ratio  ratio_paired  split_floor  ratio_split  ratio_in_run  p50_ms  "
+              "p95_ms  frames_with_person  people_with_distance  extra_cpu_ms  extra")
         for size in args.sizes:
             backend = MoveNet(input_size=size, num_threads=threads)
             split = BackendSpec(input_size=size, tiles="off", threads=threads).one_thread_models()
@@ -306,10 +306,17 @@ def main() -> None:
                 s_s = min(runs_s)
                 stats, with_d, _ = min(runs_e, key=lambda r: r[0].wall_s)
                 extra_cpu = min(r[2] for r in runs_e)
+                # The same repeat's runs follow one another within seconds, so they share the machine's
+                # phase more often than the fastest of each does (which can pair a fast moment's bare
+                # with a slow moment's end to end): the median of those pairs, and its range.
+                paired = sorted(e[0].wall_s / b[0] for b, e in zip(runs_b, runs_e, strict=True))
+                floor = float(np.median([s / b[0] for b, s in zip(runs_b, runs_s, strict=True)]))
                 print(f"{size:>5}  {1000 * b_s / len(frames):>13.1f}  {stats.fps:>7.1f}  {stats.wall_s / b_s:>5.3f}  "
+                      f"{float(np.median(paired)):>12.3f}  {floor:>11.3f}  "
                       f"{stats.wall_s / s_s:>11.3f}  {stats.wall_s / (stats.pose_s / len(split)):>12.3f}  "
                       f"{stats.percentile_ms(50, 'service'):>6.1f}  {stats.percentile_ms(95, 'service'):>6.1f}  "
                       f"{found:>18.2f}  {with_d:>20.2f}  {extra_cpu:>12.2f}  {'+ annotated mp4' if vo else ''}")
+                print(f"#   input {size}: ratio of each repeat's pair, sorted: {' '.join(f'{r:.3f}' for r in paired)}")
         if args.live_fps:
             from egodist.stream.keyframes import KeyFrames
 
@@ -336,6 +343,10 @@ def main() -> None:
     print(f"# fastest of {args.repeat} alternating runs each")
     print("# ratio = end-to-end wall time / bare pose inference time on the same frames, the model with all its "
           "threads (issue 25: <= 1.05);")
+    print("# ratio_paired = the median over the repeats of end to end / bare in the same repeat (per-repeat figures "
+          "above)")
+    print("# split_floor = the one-thread instances alone / bare, median over the repeats: the ratio with no work at "
+          "all around the model")
     print("# ratio_split = end-to-end wall time / the one-thread instances alone on alternate frames at once")
     print("# ratio_in_run = end-to-end wall time / the pose model's own time inside that run, per instance (same load)")
     print("# p50/p95 = per-frame latency from the model taking the frame to its JSON line being flushed")
