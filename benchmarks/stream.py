@@ -342,9 +342,9 @@ def main() -> None:
     print(f"# load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     print(f"# fastest of {args.repeat} alternating runs each")
     print("# ratio = end-to-end wall time / bare pose inference time on the same frames, the model with all its "
-          "threads (issue 25: <= 1.05);")
+          "threads, the fastest run of each (on a machine whose speed swings, they can come from different moments)")
     print("# ratio_paired = the median over the repeats of end to end / bare in the same repeat (per-repeat figures "
-          "above)")
+          "above; issue 25: <= 1.05)")
     print("# split_floor = the one-thread instances alone / bare, median over the repeats: the ratio with no work at "
           "all around the model")
     print("# ratio_split = end-to-end wall time / the one-thread instances alone on alternate frames at once")
