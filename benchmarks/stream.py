@@ -9,7 +9,9 @@ MoveNet, the ear-torso measurement, ByteTrack, the Kalman smoother and the JSON 
 one-thread MoveNets on successive frames at once (BackendSpec.one_thread_models); bare_split = those
 one-thread models alone, on alternate frames at once (the floor of that arrangement). extra_cpu_ms: the
 CPU the work around the model costs per frame, from the processing thread's CPU clock (less noisy on a
-shared machine than the ratio of wall times).
+shared machine than the ratio of wall times). ratio_paired: each repeat's end to end over its own bare run
+(seconds apart, so mostly at one machine speed), the median of the repeats (issue 25's figure); split_floor:
+bare_split over bare, the ratio with nothing around the model.
 
     PYTHONPATH=src python benchmarks/stream.py [--frames 300] [--sizes 384 256] [--video-out]
 """
