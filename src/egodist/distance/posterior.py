@@ -212,18 +212,20 @@ def population_posterior(u: np.ndarray, segments: list[str], noise_cov: np.ndarr
     covs = persons + noise
     ci1s = np.linalg.solve(covs, one[None, :, None])[..., 0]
     _, logdets = np.linalg.slogdet(covs)
-    means, precs, residuals = [], [], []
+    means, precs, weights, residuals = [], [], [], []  # weights: the cues' weights in component k's depth
     for k in range(len(population.components)):
         v = blocks.log_means[k] + shift - u
         prec = float(one @ ci1s[k])
-        xhat = float((ci1s[k] / prec) @ v)
+        a = ci1s[k] / prec
+        xhat = float(a @ v)
         means.append(xhat)
         precs.append(prec)
+        weights.append(a)
         residuals.append(v - xhat)
     fits = np.linalg.solve(covs, np.array(residuals)[..., None])[..., 0]
     log_w, variances, sys_var = [], [], []
     for k, c in enumerate(population.components):
-        a, prec, r = ci1s[k] / precs[k], precs[k], residuals[k]
+        a, prec, r = weights[k], precs[k], residuals[k]
         fit = float(r @ fits[k])  # how well component k explains the cues' pattern
         log_w.append(math.log(c.weight) - 0.5 * fit - 0.5 * float(logdets[k]) - 0.5 * math.log(prec))
         variances.append(1.0 / prec + scale_log_sd ** 2)
